@@ -1,0 +1,27 @@
+"""Errors that the CLI reports as one clear line and a non-zero exit (no traceback)."""
+
+from __future__ import annotations
+
+
+class VcoCosimError(Exception):
+    """Base class: a user-facing error whose message names the file, key or variable."""
+
+
+class ConfigError(VcoCosimError):
+    """A configuration file has an unknown key or an impossible value."""
+
+
+class FmuError(VcoCosimError):
+    """An FMU cannot be used: not a zip, wrong FMI version, no binary, missing variable."""
+
+
+class BuildError(VcoCosimError):
+    """A Modelica model cannot be turned into an FMU."""
+
+
+class SimulationError(VcoCosimError):
+    """A simulation cannot run (the step is impossible for the FMU, a slave failed)."""
+
+
+class DesignError(VcoCosimError):
+    """A controller cannot be designed from the given weights or plant."""
