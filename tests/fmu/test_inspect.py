@@ -35,8 +35,12 @@ def bad_fmus(tmp_path: Path) -> dict[str, Path]:
     return {
         "not a zip": text,
         "no modelDescription": _zip(tmp_path / "empty.fmu", {"readme.txt": "x"}),
-        "FMI 1.0": _zip(tmp_path / "fmi1.fmu", {"modelDescription.xml": MD_TEMPLATE.format(version="1.0")}),
-        "FMI 3.0": _zip(tmp_path / "fmi3.fmu", {"modelDescription.xml": MD_TEMPLATE.format(version="3.0")}),
+        "FMI 1.0": _zip(
+            tmp_path / "fmi1.fmu", {"modelDescription.xml": MD_TEMPLATE.format(version="1.0")}
+        ),
+        "FMI 3.0": _zip(
+            tmp_path / "fmi3.fmu", {"modelDescription.xml": MD_TEMPLATE.format(version="3.0")}
+        ),
         "no linux64": _zip(
             tmp_path / "nobin.fmu",
             {

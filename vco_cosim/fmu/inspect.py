@@ -154,8 +154,7 @@ def format_description(info: dict[str, Any]) -> str:
     exp = info["default_experiment"]
     if exp:
         lines.append(
-            "experiment     "
-            + ", ".join(f"{k}={v}" for k, v in exp.items() if v is not None)
+            "experiment     " + ", ".join(f"{k}={v}" for k, v in exp.items() if v is not None)
         )
     by_causality: dict[str, list[dict[str, Any]]] = {}
     for v in info["variables"]:

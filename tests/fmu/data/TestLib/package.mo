@@ -71,4 +71,26 @@ package TestLib "Small models for the FMU builder's tests"
     v = qd[n];
     a = der(qd[n]);
   end Chain;
+  model Features "Calculated parameters, parameter starts, a linear algebraic loop"
+    parameter Real m(unit = "kg") = 2 "Mass";
+    parameter Real k(unit = "N/m") = 800 "Stiffness";
+    parameter Real wn = sqrt(k / m) "Natural frequency (a calculated parameter)";
+    parameter Real x_init(unit = "m") = 0.01 "Initial displacement";
+    parameter Boolean use_damping = true "Structural switch";
+    parameter Integer n = 2 "Structural size";
+    parameter Real g[n] = {1, 2} "Gains";
+    constant Real half = 0.5;
+    input Real u(start = 0) "Force";
+    output Real y1 "Loop output 1";
+    output Real y2 "Loop output 2";
+    output Real y3 "Rectified input (noEvent if-expression)";
+    Real x(start = x_init, nominal = 0.01) "Displacement";
+    Real v(start = 0) "Velocity";
+  equation
+    der(x) = v;
+    der(v) = -wn ^ 2 * x - (if use_damping then 0.1 else 0) * v + u / m;
+    y1 + half * y2 = g[1] * x;
+    half * y1 - y2 = g[2] * u;
+    y3 = noEvent(if u > 0 then u else 0);
+  end Features;
 end TestLib;

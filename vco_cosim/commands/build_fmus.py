@@ -1,0 +1,54 @@
+"""`vco-cosim build-fmus`: build the library FMUs from Modelica, or check they are current."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from vco_cosim.paths import fmus_dir, modelica_dir
+
+NAME = "build-fmus"
+HELP = (
+    "Build the FMUs listed in modelica/build.toml (pymoca -> CasADi C -> FMI 2.0 ME+CS), "
+    "or --check that the checked-in FMUs match their Modelica sources."
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--manifest",
+        default=None,
+        metavar="TOML",
+        help="build manifest (default: modelica/build.toml)",
+    )
+    parser.add_argument("--out", default=None, metavar="DIR", help="output folder (default: fmus/)")
+    parser.add_argument(
+        "--only", nargs="+", default=None, metavar="NAME", help="build only these FMUs"
+    )
+    parser.add_argument(
+        "--check",
+        action="store_true",
+        help="build nothing; exit 1 listing every FMU that is missing or stale",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from vco_cosim.fmu.build import build_all, check_all
+
+    toml = args.manifest or str(modelica_dir() / "build.toml")
+    out = args.out or str(fmus_dir())
+    if args.check:
+        problems = check_all(toml, out)
+        if args.only:
+            problems = [p for p in problems if p.split(":", 1)[0] in args.only]
+        if problems:
+            for problem in problems:
+                print(f"build-fmus --check: {problem}", file=sys.stderr)
+            print(f"{len(problems)} problem(s); run `vco-cosim build-fmus`", file=sys.stderr)
+            return 1
+        print(f"all FMUs in {out} are up to date with {toml}")
+        return 0
+    results = build_all(toml, out, only=args.only)
+    total = sum(r.seconds for r in results)
+    print(f"built {len(results)} FMU(s) into {out} in {total:.1f} s")
+    return 0

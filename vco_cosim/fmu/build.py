@@ -1,0 +1,225 @@
+"""Build FMUs from the Modelica library: pymoca -> explicit ODE -> CasADi C -> gcc -> zip.
+
+Every FMU is assembled in a temporary folder, validated with fmpy, and moved into the output
+folder with ``os.replace``: a failed build leaves nothing half-written there. The FMU
+manifest is rewritten (atomically) after the builds, with the entries of the FMUs that
+built and the earlier entries of the others.
+"""
+
+from __future__ import annotations
+
+import functools
+import io
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from vco_cosim.errors import BuildError
+from vco_cosim.fmu import codegen
+from vco_cosim.fmu import manifest as mf
+from vco_cosim.fmu.modelica_ode import ExplicitOde, load_ode
+
+PLATFORM = "linux64"
+INPUT_PORTS = {
+    "force_input",
+    "disturbance_input",
+    "command_input",
+    "host_displacement",
+    "host_velocity",
+}
+CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden"]
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+@dataclass
+class BuildResult:
+    """One built FMU."""
+
+    name: str
+    path: Path
+    seconds: float
+    entry: dict[str, Any]
+
+
+@functools.cache
+def tool_versions() -> dict[str, str]:
+    """Versions of pymoca, CasADi and gcc (recorded in the manifest)."""
+    import casadi
+    import pymoca
+
+    try:
+        out = subprocess.run(["gcc", "-dumpfullversion"], capture_output=True, text=True)
+        gcc = out.stdout.strip() or "unknown"
+    except OSError:
+        gcc = "not found"
+    return {"pymoca": pymoca.__version__, "casadi": casadi.__version__, "gcc": gcc}
+
+
+def template_tag() -> str:
+    """The builder's C template identity: version tag + hash of the wrapper source."""
+    return f"{codegen.TEMPLATE_VERSION}:{mf.file_hash(codegen.C_DIR / 'vco_fmi2.c')}"
+
+
+def _check_ports(entry: mf.FmuEntry, ode: ExplicitOde, toml: Path) -> None:
+    inputs = {v.name for v in ode.inputs}
+    outputs = {v.name for v in ode.states + ode.algebraics if v.is_output}
+    for role, var in entry.ports.items():
+        want, kind = (inputs, "an input") if role in INPUT_PORTS else (outputs, "an output")
+        if var not in want:
+            raise BuildError(
+                f"model {entry.name}: {toml}: port {role} = '{var}' is not {kind} of "
+                f"{entry.class_name} (inputs: {', '.join(sorted(inputs)) or '-'}; "
+                f"outputs: {', '.join(sorted(outputs)) or '-'})"
+            )
+
+
+def compile_binary(sources: Path, ident: str, out_dir: Path, model: str) -> Path:
+    """Compile the wrapper and the CasADi code into ``<ident>.so``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    lib = out_dir / f"{ident}.so"
+    cmd = ["gcc", *CFLAGS, f"-I{sources}", "-o", str(lib)]
+    cmd += [str(sources / f) for f in codegen.SOURCE_FILES] + ["-lm"]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+    except OSError as exc:
+        raise BuildError(f"model {model}: cannot run gcc: {exc}") from None
+    if proc.returncode != 0:
+        first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr)
+        raise BuildError(f"model {model}: gcc failed: {first.strip()[:300]}")
+    return lib
+
+
+def _zip_folder(folder: Path) -> bytes:
+    """Zip ``folder`` reproducibly (sorted names, fixed timestamps)."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
+        for path in sorted(p for p in folder.rglob("*") if p.is_file()):
+            info = zipfile.ZipInfo(path.relative_to(folder).as_posix(), date_time=_ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, path.read_bytes())
+    return buf.getvalue()
+
+
+def build_one(
+    build: mf.BuildManifest, entry: mf.FmuEntry, out_dir: Path, files: list[Path]
+) -> BuildResult:
+    """Build ``entry`` into ``out_dir/<name>.fmu``; raise BuildError on any problem."""
+    t0 = time.perf_counter()
+    ode = load_ode(entry.name, entry.class_name, files)
+    _check_ports(entry, ode, build.path)
+    ident = codegen.model_identifier(entry.name)
+    spec = codegen.FmuSpec(
+        name=entry.name,
+        model_identifier=ident,
+        description=entry.description,
+        max_step=entry.max_step,
+        stop_time=entry.stop_time,
+        step_size=entry.step_size,
+    )
+    tools = tool_versions()
+    with tempfile.TemporaryDirectory(prefix=f"vco-build-{ident}-") as tmp:
+        root = Path(tmp) / "fmu"
+        sources = root / "sources"
+        try:
+            guid, md = codegen.write_sources(ode, spec, sources, tools)
+        except Exception as exc:
+            raise BuildError(f"model {entry.name}: C code generation failed: {exc}") from exc
+        (root / "modelDescription.xml").write_text(md, encoding="utf-8")
+        compile_binary(sources, ident, root / "binaries" / PLATFORM, entry.name)
+        data = _zip_folder(root)
+        staged = Path(tmp) / f"{entry.name}.fmu"
+        staged.write_bytes(data)
+        from fmpy.validation import validate_fmu
+
+        problems = validate_fmu(str(staged))
+        if problems:
+            raise BuildError(
+                f"model {entry.name}: generated FMU fails validation: {'; '.join(problems)}"
+            )
+        target = out_dir / f"{entry.name}.fmu"
+        mf.write_atomic(target, data)
+    record = {
+        "name": entry.name,
+        "file": target.name,
+        "class": entry.class_name,
+        "role": entry.role,
+        "description": entry.description,
+        "ports": entry.ports,
+        "parameters": {v.name: v.start for v in ode.parameters},
+        "fmi_types": list(mf.FMI_TYPES),
+        "guid": guid,
+        "max_step": entry.max_step,
+        "source_sha256": mf.source_hash(build, entry, template_tag()),
+        "fmu_sha256": mf.file_hash(target),
+        "tools": dict(tools),
+        "sizes": {
+            "states": len(ode.states),
+            "inputs": len(ode.inputs),
+            "outputs": len(ode.outputs),
+            "parameters": len(ode.parameters),
+        },
+    }
+    return BuildResult(entry.name, target, time.perf_counter() - t0, record)
+
+
+def build_all(
+    toml: Path,
+    out_dir: Path,
+    only: list[str] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> list[BuildResult]:
+    """Build the FMUs of ``toml`` (or only those named) into ``out_dir``.
+
+    Continues past a failing model, then raises one BuildError naming every failure (the
+    manifest still records the FMUs that built).
+    """
+    say = progress or (lambda msg: print(msg, file=sys.stderr))
+    build = mf.read_build_manifest(toml)
+    names = [e.name for e in build.fmus]
+    if only:
+        unknown = [n for n in only if n not in names]
+        if unknown:
+            raise BuildError(
+                f"{toml}: no FMU named {', '.join(unknown)} (known: {', '.join(names)})"
+            )
+    todo = [e for e in build.fmus if not only or e.name in only]
+    files = build.modelica_files()
+    out_dir = Path(out_dir)
+    results: list[BuildResult] = []
+    errors: list[str] = []
+    for k, entry in enumerate(todo, 1):
+        say(f"[{k}/{len(todo)}] {entry.name} ({entry.class_name}) ...")
+        try:
+            res = build_one(build, entry, out_dir, files)
+        except BuildError as exc:
+            errors.append(str(exc))
+            say(f"[{k}/{len(todo)}] {entry.name}: FAILED")
+            continue
+        results.append(res)
+        sizes = res.entry["sizes"]
+        say(
+            f"[{k}/{len(todo)}] {entry.name}: built {res.path} in {res.seconds:.1f} s "
+            f"({sizes['states']} states, {sizes['inputs']} inputs, {sizes['outputs']} outputs)"
+        )
+    if results:
+        previous = mf.read_fmu_manifest(out_dir) or {}
+        old = {e.get("name"): e for e in previous.get("fmus", []) if isinstance(e, dict)}
+        new = {r.name: r.entry for r in results}
+        entries = [e for e in (new.get(n) or old.get(n) for n in names) if e]
+        mf.write_fmu_manifest(out_dir, entries, build.presets)
+        errors += mf.preset_problems(build, entries)
+    if errors:
+        raise BuildError(" | ".join(errors))
+    return results
+
+
+def check_all(toml: Path, out_dir: Path) -> list[str]:
+    """Stale or missing FMUs of ``out_dir`` against ``toml`` (empty: up to date)."""
+    return mf.check(mf.read_build_manifest(toml), Path(out_dir), template_tag())
