@@ -1,0 +1,191 @@
+"""`vco-cosim run` and `vco-cosim bench`: outputs, atomic writes, one-line errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from cosim_helpers import max_rel_error, replay
+
+from vco_cosim.cli import main
+from vco_cosim.control.base import DiscreteStateSpaceController
+
+ROOT = Path(__file__).resolve().parents[2]
+
+VENDOR_PORTS = """
+[structure.ports]
+force_input = "{force}"
+disturbance_input = "shaker.F"
+displacement = "sensor.s"
+velocity = "sensor.v"
+acceleration = "sensor.a"
+"""
+
+
+def write(tmp_path: Path, body: str, name: str = "rig.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(body)
+    return path
+
+
+def rco(duration: float = 0.1, controller: str = 'kind = "lqr"', extra: str = "") -> str:
+    return (
+        f"[simulation]\nstep = 5e-5\nduration = {duration}\nseed = 3\n{extra}\n"
+        '[structure]\npreset = "rco"\n[disturbance]\nkind = "white-noise"\n'
+        f"[sensor]\nnoise_std = 0.01\n[controller]\n{controller}\n"
+    )
+
+
+def vendor(fmu: Path, force: str) -> str:
+    return (
+        f'[simulation]\nstep = 5e-5\nduration = 0.05\n[structure]\nfmu = "{fmu}"\n'
+        + VENDOR_PORTS.format(force=force)
+    )
+
+
+def test_run_writes_timeseries_summary_and_plots(fmus, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    assert main(["run", str(write(tmp_path, rco())), "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == [
+        "acceleration.png",
+        "control.png",
+        "summary.json",
+        "timeseries.csv",
+    ]
+    df = pd.read_csv(out / "timeseries.csv")
+    assert list(df.columns) == [
+        "time",
+        "disturbance",
+        "control",
+        "acceleration",
+        "acceleration_true",
+        "displacement",
+        "velocity",
+        "force",
+    ]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["stable"] is True and s["steps"] == 2000 and len(s["L"]) == 2
+    assert s["L"][0] == pytest.approx(np.sum(df["acceleration"][:1000] ** 2) / 20000.0)
+    assert s["rms_acceleration"] == pytest.approx(np.sqrt(np.mean(df["acceleration"] ** 2)))
+    assert s["config"]["controller"]["kind"] == "lqr" and s["wall_time_s"] > 0
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_controller_json_replays_the_csv(fmus, tmp_path: Path) -> None:
+    from vco_cosim.control.design import design_controller
+
+    ctrl = design_controller("lqr", {}, 5e-5)
+    ctrl_path = tmp_path / "controller.json"
+    ctrl_path.write_text(json.dumps(ctrl.to_dict()))
+    out = tmp_path / "out"
+    cfg = write(tmp_path, rco(controller='kind = "none"'))
+    assert (
+        main(["run", str(cfg), "--out", str(out), "--controller", str(ctrl_path), "--no-plots"])
+        == 0
+    )
+    df = pd.read_csv(out / "timeseries.csv")
+    loaded = DiscreteStateSpaceController.from_dict(json.loads(ctrl_path.read_text()))
+    u = replay(loaded, df["acceleration"].to_numpy())
+    assert max_rel_error(u, df["control"].to_numpy()) < 1e-9
+
+
+def test_rerun_replaces_the_folder_and_failure_leaves_it(fmus, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "stale.txt").write_text("old")
+    assert main(["run", str(write(tmp_path, rco(0.05))), "--out", str(out), "--no-plots"]) == 0
+    assert not (out / "stale.txt").exists() and (out / "summary.json").exists()
+    before = (out / "summary.json").read_text()
+    bad = write(tmp_path, rco(0.05, extra="divergence_bound = -1"), "bad.toml")
+    assert main(["run", str(bad), "--out", str(out)]) == 2
+    assert (out / "summary.json").read_text() == before
+
+
+@pytest.mark.parametrize(
+    ("force", "message"),
+    [
+        (
+            "frame.F",
+            "[structure.ports] force_input: variable 'frame.F' not found in vendor_frame.fmu",
+        ),
+        ("sensor.a", "force_input: variable 'sensor.a' has causality 'output'"),
+    ],
+)
+def test_bad_port_map_is_one_line(vendor_fmus, tmp_path, capsys, force, message) -> None:
+    out = tmp_path / "out"
+    code = main(["run", str(write(tmp_path, vendor(vendor_fmus["cs"], force))), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_step_the_fmu_cannot_take_exits_cleanly(fmus, tmp_path, capsys) -> None:
+    body = rco(0.05, controller='kind = "none"', extra="divergence_bound = 1e300")
+    body = body.replace('preset = "rco"', 'preset = "rco"\nparameters = { k = 1e30 }')
+    out = tmp_path / "out"
+    assert main(["run", str(write(tmp_path, body)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "sdof.fmu (structure): fmi2DoStep(t=" in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_diverging_run_keeps_record_and_exits_nonzero(fmus, tmp_path, capsys) -> None:
+    body = rco(1.0, controller='kind = "lqr"\ngain_scale = 1000.0', extra="divergence_bound = 1e4")
+    out = tmp_path / "out"
+    assert main(["run", str(write(tmp_path, body)), "--out", str(out)]) == 3
+    err = capsys.readouterr().err
+    assert "unstable" in err and err.count("\n") == 1
+    s = json.loads((out / "summary.json").read_text())
+    df = pd.read_csv(out / "timeseries.csv")
+    assert s["stable"] is False and len(df) == s["steps"] + 1
+    first = np.flatnonzero(np.abs(df["acceleration_true"].to_numpy()) > 1e4)[0]
+    assert df["time"].iloc[-1] - df["time"].iloc[first] <= 0.01
+
+
+def test_errors_reach_the_shell_without_traceback(vendor_fmus, tmp_path) -> None:
+    cfg = write(tmp_path, vendor(vendor_fmus["cs"], "frame.F"))
+    proc = subprocess.run(
+        [sys.executable, "-m", "vco_cosim", "run", str(cfg), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        check=False,
+    )
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip().endswith("variable 'frame.F' not found in vendor_frame.fmu")
+
+
+def test_bench_json_reports_both_loops(fmus, capsys) -> None:
+    assert main(["bench", "--json", "--duration", "0.02"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    for key in ("rtf", "naive_rtf", "speedup", "steps_per_s", "naive_steps_per_s"):
+        assert r[key] > 0
+    assert r["speedup"] == pytest.approx(r["rtf"] / r["naive_rtf"])
+    assert r["steps"] == 400 and r["fast_vs_python_max_abs_diff"] < 1e-9
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "name",
+    [
+        "rco_lqr",
+        "structure5_lqr",
+        "vendor_frame",
+        "vendor_frame_me",
+        "rco_me",
+        "rig_sdof_lqr",
+        "rco_sine140",
+        "csv_disturbance",
+    ],
+)
+def test_examples_run(fmus, tmp_path, name) -> None:
+    out = tmp_path / name
+    assert (
+        main(["run", str(ROOT / "examples" / f"{name}.toml"), "--out", str(out), "--no-plots"]) == 0
+    )
+    assert json.loads((out / "summary.json").read_text())["stable"] is True

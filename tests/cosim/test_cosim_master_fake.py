@@ -1,0 +1,192 @@
+"""The master loop on exact Python fakes: step order, coupling, divergence, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from cosim_fakes import FakeActuator, FakeRig, FakeSDOF
+from cosim_helpers import LinearController, damping_controller, max_rel_error, replay
+from scipy.linalg import expm
+
+from vco_cosim.cosim.master import performance_index, simulate
+from vco_cosim.cosim.rig import Rig
+from vco_cosim.cosim.signals import DisturbanceSpec
+from vco_cosim.errors import SimulationError
+
+H = 5e-5
+SINE = DisturbanceSpec(kind="sine", amplitude=1.0, frequency=140.0)
+M, K, C, M0, K0, C0 = 1.2, 1e6, 10.95, 0.2031, 3518.0, 1.186
+
+
+def coupled(**kw) -> Rig:
+    return Rig.from_slaves(FakeSDOF(), FakeActuator(), step=H, duration=0.05, **kw)
+
+
+def monolithic(**kw) -> Rig:
+    return Rig.from_slaves(FakeRig(), step=H, duration=0.05, **kw)
+
+
+def _phi(A: np.ndarray, B: np.ndarray, h: float) -> np.ndarray:
+    """Exact map of x' = A x + B (w + s t) over h, acting on [x, w, s]."""
+    n, m = B.shape
+    M_ = np.zeros((n + 2 * m, n + 2 * m))
+    M_[:n, :n], M_[:n, n : n + m], M_[n : n + m, n + m :] = A, B, np.eye(m)
+    return expm(M_ * h)
+
+
+def reference_loop(
+    ctrl, d: np.ndarray, n: int, interpolate: bool, predictor: bool
+) -> dict[str, np.ndarray]:
+    """The sampled-data loop written out: a_k sees u_{k-1}; u_k is held over step k.
+
+    "zoh": F_k and the host motion are held. "predictor": the actuator gets the host
+    slopes (v_k, a_k), steps first, and its end force gives the structure F's slope.
+    At t_0 the structure's inputs are still at their start value 0.
+    """
+    phs = _phi(np.array([[0, 1], [-K / M, -C / M]]), np.array([[0, 0], [1 / M, 1 / M]]), H)
+    pha = _phi(
+        np.array([[0, 1], [-K0 / M0, -C0 / M0]]),
+        np.array([[0, 0, 0], [1 / M0, K0 / M0, C0 / M0]]),
+        H,
+    )
+    zs, za, f_in, d_in = np.zeros(2), np.zeros(2), 0.0, 0.0
+    out = {key: np.zeros(n) for key in ("a", "u", "F", "x")}
+    ctrl.reset()
+    for j in range(n):
+        a = (-K * zs[0] - C * zs[1] + f_in + d_in) / M
+        u = ctrl.step(a)
+        force = K0 * (za[0] - zs[0]) + C0 * (za[1] - zs[1]) - u
+        out["a"][j], out["u"][j], out["F"][j], out["x"][j] = a, u, force, zs[0]
+        host_slopes = (zs[1], a) if predictor else (0.0, 0.0)
+        za = (pha @ np.r_[za, u, zs[0], zs[1], 0.0, *host_slopes])[:2]
+        f_slope = 0.0
+        if predictor:
+            x_end, v_end = zs[0] + H * zs[1], zs[1] + H * a
+            f_slope = (K0 * (za[0] - x_end) + C0 * (za[1] - v_end) - u - force) / H
+        d_slope = (d[j + 1] - d[j]) / H if interpolate else 0.0
+        zs = (phs @ np.r_[zs, force, d[j], f_slope, d_slope])[:2]
+        f_in, d_in = force + f_slope * H, d[j] + d_slope * H
+    return out
+
+
+@pytest.mark.parametrize("coupling", ["predictor", "zoh"])
+@pytest.mark.parametrize("interpolate", [True, False])
+def test_step_order_is_the_sampled_data_loop(interpolate: bool, coupling: str) -> None:
+    spec = (
+        SINE if interpolate else DisturbanceSpec(kind="sine", frequency=140.0, interpolation="hold")
+    )
+    res = simulate(coupled(disturbance=spec, coupling=coupling), damping_controller(H))
+    n = res.steps
+    t = np.arange(n + 1) * H
+    ref = reference_loop(
+        damping_controller(H),
+        np.sin(2 * np.pi * 140.0 * t),
+        n,
+        interpolate,
+        coupling == "predictor",
+    )
+    df = res.data
+    assert res.stable and n == 1000 and len(df) == n
+    for column, key in (
+        ("acceleration", "a"),
+        ("control", "u"),
+        ("force", "F"),
+        ("displacement", "x"),
+    ):
+        assert max_rel_error(df[column].to_numpy(), ref[key]) < 1e-10, column
+
+
+@pytest.mark.parametrize("make_ctrl", [None, damping_controller])
+def test_coupled_matches_monolithic_under_140hz_sine(make_ctrl) -> None:
+    runs = []
+    for rig in (coupled(disturbance=SINE), monolithic(disturbance=SINE)):
+        runs.append(simulate(rig, make_ctrl(H) if make_ctrl else None, duration=0.2))
+    a_cpl, a_mono = (r.data["acceleration"].to_numpy() for r in runs)
+    err = max_rel_error(a_cpl, a_mono)
+    assert err <= 1e-3, err
+    assert err > 0  # the explicit coupling is not exact: the test would notice a mix-up
+
+
+def test_holding_disturbance_or_force_costs_accuracy() -> None:
+    hold = DisturbanceSpec(kind="sine", frequency=140.0, interpolation="hold")
+    mono = simulate(monolithic(disturbance=SINE), None, duration=0.2).data["acceleration"]
+    errs = {}
+    for name, spec, coupling in (
+        ("best", SINE, "predictor"),
+        ("hold_d", hold, "predictor"),
+        ("zoh", SINE, "zoh"),
+    ):
+        rig = coupled(disturbance=spec, coupling=coupling)
+        a = simulate(rig, None, duration=0.2).data["acceleration"]
+        errs[name] = max_rel_error(a.to_numpy(), mono.to_numpy())
+    assert errs["best"] < 1e-4
+    assert errs["zoh"] > 10 * errs["best"]
+    assert errs["hold_d"] > 1e-2
+
+
+def test_recorded_control_replays_from_recorded_acceleration() -> None:
+    ctrl = damping_controller(H)
+    res = simulate(coupled(disturbance=DisturbanceSpec(kind="white-noise")), ctrl, noise_std=0.05)
+    u = replay(ctrl, res.data["acceleration"].to_numpy())
+    assert max_rel_error(u, res.data["control"].to_numpy()) < 1e-9
+
+
+def test_seed_reproduces_and_changes_the_run() -> None:
+    spec = DisturbanceSpec(kind="white-noise", variance=2.0)
+    runs = [simulate(coupled(disturbance=spec), None, seed=s, noise_std=0.1) for s in (3, 3, 4)]
+    a = [r.data["acceleration"].to_numpy() for r in runs]
+    assert np.array_equal(a[0], a[1])
+    assert not np.allclose(a[0], a[2])
+    d = runs[0].data["disturbance"].to_numpy()
+    assert abs(np.var(d) - 2.0) < 0.4
+
+
+def test_sensor_noise_only_on_the_measurement() -> None:
+    res = simulate(coupled(disturbance=SINE), None, noise_std=0.5, duration=0.5)
+    diff = (res.data["acceleration"] - res.data["acceleration_true"]).to_numpy()
+    assert abs(np.std(diff) - 0.5) < 0.05
+    quiet = simulate(coupled(disturbance=SINE), None, noise_std=0.0, duration=0.5)
+    # open loop: the noise does not reach the structure
+    np.testing.assert_array_equal(res.data["displacement"], quiet.data["displacement"])
+
+
+def test_diverging_loop_stops_at_the_bound_and_keeps_the_record() -> None:
+    ctrl = LinearController([[0.0]], [[0.0]], [[0.0]], [[-5e4]], H)  # destabilising gain
+    rig = coupled(disturbance=DisturbanceSpec(kind="white-noise"), divergence_bound=1e3)
+    res = simulate(rig, ctrl, duration=1.0)
+    a = res.data["acceleration_true"].to_numpy()
+    assert not res.stable and "unstable" in res.message
+    first = int(np.flatnonzero(np.abs(a) > 1e3)[0])
+    assert first == len(a) - 1 and res.steps == first
+    assert res.data["time"].iloc[-1] - first * H <= 0.01
+    assert np.all(np.isfinite(res.data["control"].to_numpy()[:-1]))
+    assert res.summary()["stable"] is False
+
+
+def test_nan_response_stops_the_run() -> None:
+    rig = coupled(disturbance=SINE)
+    rig.structure_parameters = {"m": np.nan}
+    res = simulate(rig, None)
+    assert not res.stable and len(res.data) == 1
+
+
+def test_slave_failure_is_a_simulation_error() -> None:
+    rig = coupled(disturbance=SINE)
+    rig.structure.fail_at = 0.01
+    with pytest.raises(SimulationError, match="fmi2DoStep"):
+        simulate(rig, None)
+
+
+def test_rig_restarts_for_a_second_run() -> None:
+    rig = coupled(disturbance=SINE)
+    first = simulate(rig, damping_controller(H))
+    second = simulate(rig, damping_controller(H))
+    np.testing.assert_array_equal(first.data["acceleration"], second.data["acceleration"])
+
+
+def test_index_l_per_1000_samples() -> None:
+    y = np.arange(2500, dtype=float)
+    L = performance_index(y, 20000.0)
+    assert len(L) == 2
+    assert L[0] == pytest.approx(np.sum(y[:1000] ** 2) / 20000.0)
+    assert L[1] == pytest.approx(np.sum(y[1000:2000] ** 2) / 20000.0)

@@ -1,0 +1,170 @@
+"""`vco-cosim run CONFIG --out DIR`: one co-simulation run, written atomically.
+
+DIR receives ``timeseries.csv`` (time, disturbance, control, acceleration (measured),
+acceleration_true, displacement, velocity, force), ``summary.json`` (RMS values, index L
+(3.57) per 1000-sample interval, stability, steps, wall time, message, config echo) and
+two PNG plots. Everything is written to a temporary folder beside DIR and renamed into
+place at the end, so an error never leaves a half-written DIR. A run that diverges keeps
+its record, says ``"stable": false`` and exits with status 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from vco_cosim.cosim.config import load_config
+from vco_cosim.cosim.master import SimulationResult
+from vco_cosim.cosim.runner import run_config
+
+NAME = "run"
+HELP = "run one rig configuration (TOML) and write time series, summary and plots"
+EXIT_UNSTABLE = 3
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("config", type=Path, help="rig configuration file (TOML)")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument(
+        "--controller",
+        type=Path,
+        default=None,
+        help="use this controller.json instead of designing one",
+    )
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    progress = parser.add_mutually_exclusive_group()
+    progress.add_argument(
+        "--progress",
+        dest="progress",
+        action="store_true",
+        default=None,
+        help="show a progress bar (default: when stderr is a terminal)",
+    )
+    progress.add_argument("--no-progress", dest="progress", action="store_false")
+
+
+def _json_safe(value: Any) -> Any:
+    """Replace NaN/inf (not valid JSON) by None, recursively."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    if hasattr(value, "item") and callable(value.item):
+        return _json_safe(value.item())
+    return value
+
+
+def summary_document(result: SimulationResult, config_path: Path, raw: dict) -> dict:
+    """summary.json content: the run's figures plus the configuration echo."""
+    doc = result.summary()
+    doc["config_file"] = str(config_path)
+    doc["config"] = raw
+    return _json_safe(doc)
+
+
+def write_plots(result: SimulationResult, folder: Path) -> None:
+    """acceleration.png and control.png (versus time)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    df = result.data
+    specs = (
+        (
+            "acceleration.png",
+            [("acceleration", "measured"), ("acceleration_true", "true")],
+            "acceleration [m/s²]",
+        ),
+        (
+            "control.png",
+            [("control", "coil command u"), ("force", "actuator force on host")],
+            "force [N]",
+        ),
+    )
+    for name, columns, ylabel in specs:
+        fig, ax = plt.subplots(figsize=(8, 3.5), layout="constrained")
+        for column, label in columns:
+            ax.plot(df["time"], df[column], lw=0.6, label=label)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right")
+        ax.set_title(
+            ("stable" if result.stable else "UNSTABLE") + f" - {result.message}", fontsize=8
+        )
+        fig.savefig(folder / name, dpi=110)
+        plt.close(fig)
+
+
+def write_results(
+    result: SimulationResult, out: Path, config_path: Path, raw: dict, plots: bool = True
+) -> Path:
+    """Write DIR atomically: build it in a temporary sibling, then rename it into place."""
+    out = out.resolve()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)
+        # pandas writes the shortest repr of each float: exact round trip
+        result.data.to_csv(tmp / "timeseries.csv", index=False)
+        doc = summary_document(result, config_path, raw)
+        (tmp / "summary.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+        if plots:
+            write_plots(result, tmp)
+        _replace_dir(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def _replace_dir(new: Path, target: Path) -> None:
+    """Move ``new`` to ``target``; an existing ``target`` is replaced as a whole."""
+    if not target.exists():
+        os.rename(new, target)
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
+    os.rmdir(old)
+    os.rename(target, old)
+    try:
+        os.rename(new, target)
+    except BaseException:
+        os.rename(old, target)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = load_config(args.config)
+    controller = None
+    if args.controller is not None:
+        from vco_cosim.control.base import load_controller
+
+        controller = load_controller(args.controller)
+    progress = sys.stderr.isatty() if args.progress is None else args.progress
+    result = run_config(cfg, controller, progress=progress)
+    out = write_results(result, args.out, args.config, cfg.to_dict(), plots=not args.no_plots)
+    s = result.summary()
+    if not result.stable:
+        print(
+            f"vco-cosim run: error: {args.config}: {result.message}; record kept in {out}",
+            file=sys.stderr,
+        )
+        return EXIT_UNSTABLE
+    print(
+        f"{out}: {s['steps']} steps, rms acceleration {s['rms_acceleration']:.4g} m/s², "
+        f"rms control {s['rms_control']:.4g} N, real-time factor {s['real_time_factor']:.1f}"
+    )
+    return 0

@@ -1,0 +1,147 @@
+/*
+ * Compiled master loop of vco-cosim: N coupled communication steps with a linear discrete
+ * controller, calling the FMUs' FMI 2.0 Co-Simulation functions directly.
+ *
+ * Step order (docs/architecture.md), at t_k = k h:
+ *   read structure x, v, a (a reflects the command held over [t_{k-1}, t_k));
+ *   record them; stop if |a| > bound or x, v, a not finite (control, force stay NaN);
+ *   y = a + noise[k];  u = C xi + D y;  xi <- A xi + B y;
+ *   coupled: set (u, x, v) on the actuator (+ host slopes v, a), read its force F,
+ *            doStep the actuator, read its end force F_end (predictor coupling);
+ *   set (F or u, d_k) on the structure, with the slopes (F_end - F)/h and
+ *   (d_{k+1} - d_k)/h where enabled; doStep the structure over [t_k, t_k + h).
+ * The Python path in vco_cosim/cosim/master.py does exactly the same; a test proves it.
+ */
+#include <math.h>
+#include <stddef.h>
+#include <string.h>
+
+typedef int (*get_real_t)(void *, const unsigned int *, size_t, double *);
+typedef int (*set_real_t)(void *, const unsigned int *, size_t, const double *);
+typedef int (*set_der_t)(void *, const unsigned int *, size_t, const int *, const double *);
+typedef int (*do_step_t)(void *, double, double, int);
+
+typedef struct {
+    void *component;
+    get_real_t get_real;
+    set_real_t set_real;
+    set_der_t set_der;
+    do_step_t do_step;
+    unsigned int out_vr[3]; /* structure/rig: x, v, a; actuator: F */
+    unsigned int in_vr[3];  /* structure: F_actuator, F_disturbance; rig: u, F_disturbance;
+                               actuator: u, x_host, v_host */
+} vco_slave;
+
+typedef struct {
+    long n;          /* controller states */
+    const double *A; /* n x n, row-major */
+    const double *B; /* n */
+    const double *C; /* n */
+    double D;
+    double *xi;      /* state, n (in/out) */
+    double *work;    /* scratch, n */
+} vco_ctrl;
+
+typedef struct {
+    double *disturbance, *control, *acceleration, *acceleration_true;
+    double *displacement, *velocity, *force;
+} vco_record;
+
+enum { VCO_DONE = 0, VCO_DIVERGED = 1, VCO_FMI_ERROR = 2 };
+enum {
+    CALL_STRUCT_GET = 1, CALL_ACT_SET, CALL_ACT_GET, CALL_STRUCT_SET, CALL_STRUCT_DER,
+    CALL_STRUCT_STEP, CALL_ACT_STEP, CALL_ACT_DER
+};
+
+static double ctrl_step(vco_ctrl *c, double y)
+{
+    long i, j, n = c->n;
+    double u = c->D * y;
+    for (j = 0; j < n; ++j)
+        u += c->C[j] * c->xi[j];
+    for (i = 0; i < n; ++i) {
+        double s = 0.0;
+        const double *row = c->A + i * n;
+        for (j = 0; j < n; ++j)
+            s += row[j] * c->xi[j];
+        c->work[i] = s + c->B[i] * y;
+    }
+    memcpy(c->xi, c->work, (size_t)n * sizeof(double));
+    return u;
+}
+
+#define FAIL(call, st) do { *fail_call = (call); *fail_status = (st); *k_stop = k; \
+                            return VCO_FMI_ERROR; } while (0)
+
+/* flags: 1 = disturbance slope, 2 = force slope from the actuator's end force,
+ *        4 = host-motion slopes (v_k, a_k) on the actuator. */
+enum { INTERP_D = 1, PREDICT_F = 2, HOST_SLOPES = 4 };
+
+/* Run steps k_begin .. k_end - 1. act == NULL: s is a monolithic rig FMU. */
+int vco_run(const vco_slave *s, const vco_slave *act, vco_ctrl *ctrl,
+            const double *dist, const double *noise, double h, long k_begin, long k_end,
+            double bound, int flags, vco_record *rec,
+            long *k_stop, int *fail_call, int *fail_status)
+{
+    static const int order1[2] = {1, 1};
+    double out[3], in[3], slopes[2], F, F_end;
+    long k;
+    int st;
+
+    for (k = k_begin; k < k_end; ++k) {
+        double t = (double)k * h, x, v, a, y, u, d = dist[k];
+        st = s->get_real(s->component, s->out_vr, 3, out);
+        if (st > 1) FAIL(CALL_STRUCT_GET, st);
+        x = out[0]; v = out[1]; a = out[2];
+        y = a + noise[k];
+        rec->disturbance[k] = d;
+        rec->acceleration[k] = y;
+        rec->acceleration_true[k] = a;
+        rec->displacement[k] = x;
+        rec->velocity[k] = v;
+        if (!(fabs(a) <= bound) || !isfinite(x + v)) {
+            *k_stop = k;
+            return VCO_DIVERGED;
+        }
+        u = ctrl_step(ctrl, y);
+        slopes[0] = 0.0;
+        if (act) {
+            in[0] = u; in[1] = x; in[2] = v;
+            st = act->set_real(act->component, act->in_vr, 3, in);
+            if (st > 1) FAIL(CALL_ACT_SET, st);
+            if (flags & HOST_SLOPES) {
+                slopes[0] = v; slopes[1] = a;
+                st = act->set_der(act->component, &act->in_vr[1], 2, order1, slopes);
+                if (st > 1) FAIL(CALL_ACT_DER, st);
+                slopes[0] = 0.0;
+            }
+            st = act->get_real(act->component, act->out_vr, 1, &F);
+            if (st > 1) FAIL(CALL_ACT_GET, st);
+            st = act->do_step(act->component, t, h, 1);
+            if (st > 1) FAIL(CALL_ACT_STEP, st);
+            if (flags & PREDICT_F) {
+                st = act->get_real(act->component, act->out_vr, 1, &F_end);
+                if (st > 1) FAIL(CALL_ACT_GET, st);
+                slopes[0] = (F_end - F) / h;
+            }
+            in[0] = F;
+        } else {
+            F = NAN;
+            in[0] = u;
+        }
+        rec->control[k] = u;
+        rec->force[k] = F;
+        in[1] = d;
+        st = s->set_real(s->component, s->in_vr, 2, in);
+        if (st > 1) FAIL(CALL_STRUCT_SET, st);
+        if (flags & (INTERP_D | PREDICT_F)) {
+            slopes[1] = (flags & INTERP_D) ? (dist[k + 1] - d) / h : 0.0;
+            st = s->set_der(s->component, s->in_vr, 2, order1, slopes);
+            if (st > 1) FAIL(CALL_STRUCT_DER, st);
+        }
+        st = s->do_step(s->component, t, h, 1);
+        if (st > 1) FAIL(CALL_STRUCT_STEP, st);
+    }
+    *k_stop = k_end;
+    return VCO_DONE;
+}

@@ -1,0 +1,148 @@
+"""Port roles and port maps: which FMU variable plays which part in the coupling.
+
+The roles are a contract (docs/architecture.md): a structure takes force and gives motion,
+an actuator takes motion and gives force, a rig takes the coil command and the
+disturbance and gives motion. A port map binds each role to a variable name of one FMU;
+:func:`bind_ports` checks that the variable exists, is Real and has the right causality.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from vco_cosim.cosim.slaves import Variable
+from vco_cosim.errors import ConfigError
+
+#: role -> (required roles as (name, direction)); direction "in" = FMU input
+ROLE_PORTS: dict[str, dict[str, str]] = {
+    "structure": {
+        "force_input": "in",
+        "disturbance_input": "in",
+        "displacement": "out",
+        "velocity": "out",
+        "acceleration": "out",
+    },
+    "actuator": {
+        "command_input": "in",
+        "host_displacement": "in",
+        "host_velocity": "in",
+        "force_output": "out",
+    },
+    "rig": {
+        "command_input": "in",
+        "disturbance_input": "in",
+        "displacement": "out",
+        "velocity": "out",
+        "acceleration": "out",
+    },
+}
+
+#: optional ports per role (not required, used when mapped)
+OPTIONAL_PORTS: dict[str, dict[str, str]] = {
+    "structure": {},
+    "actuator": {},
+    "rig": {"force_output": "out"},
+}
+
+#: the library's variable names of each role (docs/architecture.md)
+LIBRARY_PORTS: dict[str, dict[str, str]] = {
+    "structure": {
+        "force_input": "F_actuator",
+        "disturbance_input": "F_disturbance",
+        "displacement": "x",
+        "velocity": "v",
+        "acceleration": "a",
+    },
+    "actuator": {
+        "command_input": "u",
+        "host_displacement": "x_host",
+        "host_velocity": "v_host",
+        "force_output": "F",
+    },
+    "rig": {
+        "command_input": "u",
+        "disturbance_input": "F_disturbance",
+        "displacement": "x",
+        "velocity": "v",
+        "acceleration": "a",
+    },
+}
+
+
+@dataclass(frozen=True)
+class BoundPorts:
+    """A validated port map: role -> variable, for one FMU."""
+
+    role: str
+    variables: dict[str, Variable]
+
+    def vr(self, port: str) -> int:
+        return self.variables[port].vr
+
+    def has(self, port: str) -> bool:
+        return port in self.variables
+
+
+def bind_ports(
+    role: str,
+    ports: dict[str, str],
+    variables: dict[str, Variable],
+    *,
+    where: str,
+    fmu_name: str,
+) -> BoundPorts:
+    """Check ``ports`` against the FMU's ``variables``; errors name ``where`` and the key.
+
+    ``where`` is the config location, e.g. ``"rig.toml: [structure.ports]"``.
+    """
+    required = ROLE_PORTS[role]
+    allowed = {**required, **OPTIONAL_PORTS[role]}
+    for key in ports:
+        if key not in allowed:
+            raise ConfigError(
+                f"{where} {key}: unknown port role for a {role} (expected one of "
+                f"{', '.join(allowed)})"
+            )
+    bound = {}
+    for key, direction in allowed.items():
+        if key not in ports:
+            if key in required:
+                raise ConfigError(f"{where} {key}: missing (a {role} needs this port)")
+            continue
+        bound[key] = _check_variable(key, ports[key], direction, variables, where, fmu_name)
+    _check_distinct(bound, where)
+    return BoundPorts(role=role, variables=bound)
+
+
+def _check_variable(
+    key: str,
+    name: object,
+    direction: str,
+    variables: dict[str, Variable],
+    where: str,
+    fmu_name: str,
+) -> Variable:
+    if not isinstance(name, str):
+        raise ConfigError(f"{where} {key}: must be a variable name (string), got {name!r}")
+    var = variables.get(name)
+    if var is None:
+        raise ConfigError(f"{where} {key}: variable '{name}' not found in {fmu_name}")
+    if var.type != "Real":
+        raise ConfigError(f"{where} {key}: variable '{name}' is {var.type}, not Real")
+    expected = "input" if direction == "in" else "output"
+    if var.causality != expected:
+        raise ConfigError(
+            f"{where} {key}: variable '{name}' has causality '{var.causality}' in "
+            f"{fmu_name}, but this port needs an {expected}"
+        )
+    return var
+
+
+def _check_distinct(bound: dict[str, Variable], where: str) -> None:
+    seen: dict[str, str] = {}
+    for key, var in bound.items():
+        if var.causality == "input" and var.name in seen:
+            raise ConfigError(
+                f"{where} {key}: variable '{var.name}' is already mapped to {seen[var.name]}"
+            )
+        seen[var.name] = key
