@@ -1,0 +1,169 @@
+"""PNG plots of results: time series, frequency responses with peak reductions, index L.
+
+Figures are built with matplotlib's object API on the Agg canvas (no pyplot state, no
+display) and written atomically (temporary file + rename) so a failed run leaves no
+half-written PNG.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from vco_cosim.analysis.index import index_times
+
+__all__ = ["plot_frf", "plot_index", "plot_timeseries"]
+
+OPEN_STYLE = dict(color="tab:blue", lw=1.0)
+CLOSED_STYLE = dict(color="tab:red", lw=1.0)
+
+
+def _save(fig: Figure, path: str | Path) -> Path:
+    """Write ``fig`` as PNG to ``path`` atomically; returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    FigureCanvasAgg(fig)
+    fd, tmp = tempfile.mkstemp(suffix=".png", dir=path.parent, prefix=f".{path.stem}.")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, format="png", dpi=120)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def _style(ax: Axes, xlabel: str | None, ylabel: str) -> None:
+    if xlabel:
+        ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, which="major", alpha=0.5)
+    ax.grid(True, which="minor", alpha=0.15)
+
+
+def plot_timeseries(
+    df: pd.DataFrame,
+    path: str | Path,
+    title: str = "",
+    reference: pd.DataFrame | None = None,
+    labels: tuple[str, str] = ("with control", "without control"),
+) -> Path:
+    """Measured acceleration [m/s^2] and control force [N] vs time [s].
+
+    ``reference`` (e.g. the uncontrolled run) is drawn behind in the acceleration panel.
+    """
+    for col in ("time", "acceleration", "control"):
+        if col not in df.columns:
+            raise KeyError(f"result table has no column {col!r}")
+    fig = Figure(figsize=(9, 6), layout="constrained")
+    ax_a, ax_u = fig.subplots(2, 1, sharex=True)
+    if reference is not None:
+        ax_a.plot(reference["time"], reference["acceleration"], label=labels[1], **OPEN_STYLE)
+    ax_a.plot(df["time"], df["acceleration"], label=labels[0], **CLOSED_STYLE)
+    ax_u.plot(df["time"], df["control"], color="tab:green", lw=0.8, label="control force u")
+    _style(ax_a, None, "acceleration [m/s$^2$]")
+    _style(ax_u, "time [s]", "control force [N]")
+    ax_a.legend(loc="upper right")
+    ax_u.legend(loc="upper right")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def _peak_rows(peaks: Any) -> list[tuple[float, float, float | None]]:
+    """(frequency, open level, closed level or None) from a peak_table or a list of Peak."""
+    if peaks is None:
+        return []
+    if isinstance(peaks, pd.DataFrame):
+        return [(r.peak_hz, r.open_db, r.closed_db) for r in peaks.itertuples()]
+    return [(p.freq_hz, p.mag_db, None) for p in peaks]
+
+
+def _mark_peaks(ax: Axes, rows: Sequence[tuple[float, float, float | None]]) -> None:
+    for f, open_db, closed_db in rows:
+        ax.plot([f], [open_db], "v", color="tab:blue", ms=6)
+        text = f"{f:.0f} Hz"
+        if closed_db is not None and np.isfinite(closed_db):
+            ax.plot([f], [closed_db], "^", color="tab:red", ms=6)
+            ax.vlines(f, closed_db, open_db, colors="0.4", linestyles=":", lw=1.0)
+            text += f"\n{closed_db - open_db:+.1f} dB"
+        ax.annotate(text, (f, open_db), xytext=(6, 4), textcoords="offset points", fontsize=8)
+
+
+def plot_frf(
+    freq: Any,
+    open_db: Any,
+    closed_db: Any | None,
+    path: str | Path,
+    peaks: Any = None,
+    title: str = "",
+    open_phase_deg: Any | None = None,
+    closed_phase_deg: Any | None = None,
+    fmin: float = 10.0,
+    fmax: float = 2000.0,
+    labels: tuple[str, str] = ("without control", "with control"),
+) -> Path:
+    """Bode-style magnitude in dB re 1 (m/s^2)/N on a log axis, phase below if given.
+
+    ``peaks``: a :func:`~vco_cosim.analysis.peaks.peak_table` DataFrame (marks each peak
+    and its reduction) or a list of :class:`~vco_cosim.analysis.peaks.Peak`.
+    """
+    f = np.asarray(freq, float)
+    with_phase = open_phase_deg is not None or closed_phase_deg is not None
+    fig = Figure(figsize=(9, 7 if with_phase else 5), layout="constrained")
+    axes = fig.subplots(2, 1, sharex=True, height_ratios=[2, 1]) if with_phase else [fig.subplots()]
+    ax = axes[0]
+    ax.semilogx(f, open_db, label=labels[0], **OPEN_STYLE)
+    if closed_db is not None:
+        ax.semilogx(f, closed_db, label=labels[1], **CLOSED_STYLE)
+    rows = _peak_rows(peaks)
+    _mark_peaks(ax, rows)
+    ax.set_xlim(fmin, fmax)
+    if rows:  # headroom for the peak labels
+        low, high = ax.get_ylim()
+        ax.set_ylim(low, high + 0.12 * (high - low))
+    _style(ax, None if with_phase else "frequency [Hz]", "magnitude [dB re 1 (m/s$^2$)/N]")
+    ax.legend(loc="lower right")
+    if with_phase:
+        for phase, style in ((open_phase_deg, OPEN_STYLE), (closed_phase_deg, CLOSED_STYLE)):
+            if phase is not None:
+                axes[1].semilogx(f, phase, **style)
+        axes[1].set_yticks(np.arange(-180, 181, 90))
+        _style(axes[1], "frequency [Hz]", "phase [deg]")
+    if title:
+        ax.set_title(title)
+    return _save(fig, path)
+
+
+def plot_index(
+    L: Any,
+    fs: float,
+    n: int,
+    path: str | Path,
+    title: str = "",
+    label: str = "L",
+) -> Path:
+    """Performance index L_i (3.57) vs time on a log axis; ``L`` may be a mapping
+    label -> L array to compare runs (e.g. without control / with control)."""
+    series = dict(L) if isinstance(L, Mapping) else {label: L}
+    fig = Figure(figsize=(9, 4.5), layout="constrained")
+    ax = fig.subplots()
+    for name, values in series.items():
+        values = np.asarray(values, float)
+        ax.semilogy(index_times(values.size, fs, n), values, lw=1.0, label=name)
+    _style(ax, "time [s]", f"index L [(m/s$^2$)$^2$ s] (n = {n})")
+    ax.legend(loc="upper right")
+    if title:
+        ax.set_title(title)
+    return _save(fig, path)
