@@ -20,6 +20,17 @@ COMMAND_MODULES: tuple[str, ...] = (
     "fmus",
     "inspect",
     "build_fmus",
+    "presets",
+    "run",
+    "frf",
+    "design",
+    "bench",
+    "reproduce",
+    "regress",
+    "report",
+    "campaign",
+    "robustness",
+    "tune",
 )
 
 DEFAULT_COMMAND = "demo"

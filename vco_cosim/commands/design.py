@@ -1,0 +1,42 @@
+"""`vco-cosim design CONFIG --out controller.json`: the controller as designed.
+
+The design uses the actuator's NOMINAL model and the VCO only (never the structure):
+``kind``, ``sample_time``, the discrete state-space ``A, B, C, D`` from measured
+acceleration (m/s^2) to coil force (N) with u_k = C xi_k + D y_k, xi_{k+1} = A xi_k + B y_k,
+and the design inputs and results under ``design``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from vco_cosim.commands._output import atomic_write_text
+from vco_cosim.cosim.config import load_config
+from vco_cosim.cosim.rig import build_rig
+from vco_cosim.cosim.runner import design_from_config
+from vco_cosim.errors import DesignError
+
+NAME = "design"
+HELP = "design the configured controller and write controller.json"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("config", type=Path, help="rig configuration file (TOML)")
+    parser.add_argument("--out", type=Path, required=True, help="controller.json to write")
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = load_config(args.config)
+    with build_rig(cfg) as rig:
+        controller = design_from_config(cfg, rig)
+    if not hasattr(controller, "to_dict"):
+        raise DesignError(f"controller kind {cfg.controller.get('kind')!r} cannot be exported")
+    doc = controller.to_dict()
+    doc.setdefault("design", {})["band_hz"] = list(cfg.band)
+    atomic_write_text(args.out, json.dumps(doc, indent=2) + "\n")
+    order = len(doc.get("A", []))
+    print(f"{args.config}: {doc['kind']} controller, order {order}, Ts = {doc['sample_time']:g} s")
+    print(f"written: {args.out}")
+    return 0

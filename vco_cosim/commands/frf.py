@@ -1,0 +1,81 @@
+"""`vco-cosim frf CONFIG --out DIR`: open/closed-loop FRF, peak table and a Bode-style PNG.
+
+DIR receives ``frf.csv`` (freq_hz, open_db, closed_db), ``peaks.csv`` (peak_hz, open_db,
+closed_db, reduction_db at the open-loop peaks in the configured band), ``frf.png``, and
+``frf_estimate.csv`` when the simulated estimate was computed. For linear time-invariant
+rigs with a linear controller the main table is the exact sampled-data response of the
+linearised FMUs; otherwise (or with ``--method estimate``) it is the H1 (white noise) or
+sweep estimate from an open- and a closed-loop run.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import pandas as pd
+
+from vco_cosim.analysis.study import FrfStudy, frf_study
+from vco_cosim.commands._output import atomic_folder
+from vco_cosim.cosim.config import load_config
+
+NAME = "frf"
+HELP = "frequency response disturbance -> acceleration, open and closed loop, with peaks"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("config", type=Path, help="rig configuration file (TOML)")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument(
+        "--method",
+        choices=("auto", "exact", "estimate"),
+        default="auto",
+        help="exact sampled-data FRF, simulated estimate, or exact where possible (default)",
+    )
+    parser.add_argument(
+        "--no-estimate", action="store_true", help="with auto: skip the simulated estimate"
+    )
+
+
+def format_peaks(peaks: pd.DataFrame) -> str:
+    if peaks.empty:
+        return "no open-loop peaks in the band"
+    return peaks.to_string(
+        index=False,
+        formatters={
+            "peak_hz": "{:8.2f}".format,
+            "open_db": "{:8.2f}".format,
+            "closed_db": "{:8.2f}".format,
+            "reduction_db": "{:8.2f}".format,
+        },
+    )
+
+
+def write_study(study: FrfStudy, folder: Path, title: str) -> None:
+    from vco_cosim.report.plots import plot_frf
+
+    study.table().to_csv(folder / "frf.csv", index=False)
+    study.peaks.to_csv(folder / "peaks.csv", index=False)
+    if study.estimate:
+        pd.DataFrame(study.estimate).to_csv(folder / "frf_estimate.csv", index=False)
+    plot_frf(
+        study.freq_hz,
+        study.open_db,
+        study.closed_db,
+        folder / "frf.png",
+        peaks=study.peaks,
+        title=f"{title} ({study.method})",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = load_config(args.config)
+    study = frf_study(cfg, args.method, simulate_too=not args.no_estimate)
+    with atomic_folder(args.out) as tmp:
+        write_study(study, tmp, args.config.stem)
+    print(
+        f"{args.config}: {study.method} FRF, open-loop peaks in {cfg.band[0]:g}-{cfg.band[1]:g} Hz"
+    )
+    print(format_peaks(study.peaks))
+    print(f"written: {args.out}/frf.csv, peaks.csv, frf.png")
+    return 0
