@@ -25,6 +25,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "frf",
     "design",
     "bench",
+    "vco_check",
     "reproduce",
     "regress",
     "report",
@@ -77,6 +78,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except VcoCosimError as exc:
         print(f"vco-cosim {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into `head` and the like
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print(f"vco-cosim {args.command}: interrupted", file=sys.stderr)
         return 130

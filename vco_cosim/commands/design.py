@@ -24,11 +24,17 @@ HELP = "design the configured controller and write controller.json"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("config", type=Path, help="rig configuration file (TOML)")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="design even if the VCO violates the band conditions (2.19)/(2.20) (warns)",
+    )
     parser.add_argument("--out", type=Path, required=True, help="controller.json to write")
 
 
 def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
+    cfg.force_vco = args.force
     with build_rig(cfg) as rig:
         controller = design_from_config(cfg, rig)
     if not hasattr(controller, "to_dict"):

@@ -25,6 +25,11 @@ HELP = "frequency response disturbance -> acceleration, open and closed loop, wi
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("config", type=Path, help="rig configuration file (TOML)")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="design even if the VCO violates the band conditions (2.19)/(2.20) (warns)",
+    )
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument(
         "--method",
@@ -70,6 +75,7 @@ def write_study(study: FrfStudy, folder: Path, title: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
+    cfg.force_vco = args.force
     study = frf_study(cfg, args.method, simulate_too=not args.no_estimate)
     with atomic_folder(args.out) as tmp:
         write_study(study, tmp, args.config.stem)

@@ -31,6 +31,11 @@ EXIT_UNSTABLE = 3
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("config", type=Path, help="rig configuration file (TOML)")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="design even if the VCO violates the band conditions (2.19)/(2.20) (warns)",
+    )
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument(
         "--controller",
@@ -148,6 +153,7 @@ def _replace_dir(new: Path, target: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
+    cfg.force_vco = args.force
     controller = None
     if args.controller is not None:
         from vco_cosim.control.base import load_controller

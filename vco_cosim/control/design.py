@@ -17,6 +17,7 @@ import functools
 import importlib
 import math
 import pkgutil
+import warnings
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -87,8 +88,14 @@ def design_controller(
     sample_time: float,
     actuator: ActuatorParams | None = None,
     vco: VCOParams | None = None,
+    *,
+    force: bool = False,
 ) -> Controller:
-    """Design a controller of ``kind`` from the actuator model and the VCO alone (pure)."""
+    """Design a controller of ``kind`` from the actuator model and the VCO alone (pure).
+
+    A VCO that violates the band conditions (A4), (2.17)-(2.20) is refused with the reason
+    (DesignError), or, with ``force``, accepted with a warning.
+    """
     if kind not in _REGISTRY:
         _discover()
     if kind not in _REGISTRY:
@@ -105,7 +112,26 @@ def design_controller(
         raise DesignError(f"params must be a mapping, got {type(params).__name__}")
     act = actuator or ActuatorParams()
     v = vco or VCOParams()
-    return _REGISTRY[kind](dict(params or {}), float(sample_time), act, v)
+    params = dict(params or {})
+    if kind != "none":
+        _vco_gate(act, v, params.get("band_hz", DEFAULT_BAND_HZ), force)
+    return _REGISTRY[kind](params, float(sample_time), act, v)
+
+
+def _vco_gate(act: ActuatorParams, vco: VCOParams, band: Any, force: bool) -> None:
+    """Refuse a VCO violating (A4), (2.17)-(2.20) for the band; with ``force`` only warn."""
+    try:
+        lo, hi = (float(b) for b in band)
+    except (TypeError, ValueError):
+        return  # the kind's own reader reports a malformed band_hz
+    result = check_vco(act, vco, (lo, hi))
+    if result.passed:
+        return
+    reasons = "; ".join(c.reason for c in result.failures())
+    message = f"VCO unsuitable for band {lo:g}-{hi:g} Hz: {reasons}"
+    if not force:
+        raise DesignError(message + " (use --force to design anyway)")
+    warnings.warn(message + " (designing anyway: --force)", stacklevel=3)
 
 
 def take_float(params: dict[str, Any], key: str, default: float | None = None) -> float:
@@ -209,7 +235,6 @@ def design_lqr(
     band = take_band(p)
     reject_unknown(p, "lqr")
     require_nyquist(sample_time, band)
-    require_vco(actuator, vco, band)
     settings = {"Q": q, "R": r, "noise_ratio": ratio, "discretization": method}
     return _build_lqr(settings, band, sample_time, actuator, vco)
 

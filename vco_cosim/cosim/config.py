@@ -88,6 +88,8 @@ class RigConfig:
     vco: dict[str, float] = field(default_factory=dict)
     band: tuple[float, float] = (50.0, 1000.0)
     raw: dict[str, Any] = field(default_factory=dict)
+    #: run option (`--force`), not a file key: design even if the VCO violates (2.19)/(2.20)
+    force_vco: bool = False
 
     @property
     def n_steps(self) -> int:

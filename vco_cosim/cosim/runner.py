@@ -40,7 +40,7 @@ def design_from_config(cfg: RigConfig, rig: Rig) -> Any:
     actuator = ActuatorParams(**rig.actuator_nominal)
     vco = VCOParams(**cfg.vco)
     try:
-        controller = design_controller(kind, params, cfg.step, actuator, vco)
+        controller = design_controller(kind, params, cfg.step, actuator, vco, force=cfg.force_vco)
     except VcoCosimError as exc:  # name the file and section, keep the error's kind
         raise type(exc)(f"{cfg.source}: [controller] {exc}") from None
     scale = cfg.controller.get("gain_scale", 1.0)

@@ -1,0 +1,78 @@
+"""`vco-cosim robustness CONFIG [--erk ...] [--erc ...] [--out DIR]`: the ErK x ErC map.
+
+For the configured structure and the nominal controller (or --controller controller.json):
+stability and peak reduction at the open-loop peaks for every actuator stiffness error
+ErK and damping error ErC [%] (default -50, -25, 0, 25, 50 each). Writes
+DIR/robustness.csv, DIR/robustness.png (heat map) and DIR/robustness.json (method, peaks).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from vco_cosim.analysis.robustness import DEFAULT_ERRORS_PCT, RobustnessMap, robustness_map
+from vco_cosim.cosim.config import load_config
+
+NAME = "robustness"
+HELP = "ErK x ErC map of stability and peak reduction (Tables 3.2, 3.3, 3.6, 3.7)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("config", type=Path, help="rig configuration (TOML)")
+    parser.add_argument("--erk", type=float, nargs="+", default=list(DEFAULT_ERRORS_PCT),
+                        metavar="PCT", help="actuator stiffness errors [%%]")
+    parser.add_argument("--erc", type=float, nargs="+", default=list(DEFAULT_ERRORS_PCT),
+                        metavar="PCT", help="actuator damping errors [%%]")
+    parser.add_argument("--out", type=Path, default=Path("robustness"), help="output folder")
+    parser.add_argument("--controller", type=Path, default=None,
+                        help="controller.json to use instead of the configured design")
+    parser.add_argument("--method", choices=("auto", "linear", "simulate"), default="auto",
+                        help="exact sampled-data FRF (linear) or simulation + H1")
+    progress = parser.add_mutually_exclusive_group()
+    progress.add_argument("--progress", dest="progress", action="store_true", default=None)
+    progress.add_argument("--no-progress", dest="progress", action="store_false")
+
+
+def _write_text(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_map(rmap: RobustnessMap, out: Path, config: Path) -> None:
+    """robustness.csv, robustness.json and robustness.png in ``out``."""
+    from vco_cosim.report.robustness_plot import plot_robustness_map
+
+    out.mkdir(parents=True, exist_ok=True)
+    _write_text(out / "robustness.csv", rmap.table.to_csv(index=False))
+    meta = {"config": str(config), "method": rmap.method, "notes": rmap.notes,
+            "controller_kind": rmap.controller_kind, "open_loop_peaks_hz": rmap.peaks_hz}
+    _write_text(out / "robustness.json", json.dumps(meta, indent=2) + "\n")
+    plot_robustness_map(rmap, out / "robustness.png",
+                        f"{config.name}: {rmap.controller_kind}, reduction at open-loop peaks")
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = load_config(args.config)
+    controller = None
+    if args.controller is not None:
+        from vco_cosim.control.base import load_controller
+
+        controller = load_controller(args.controller)
+    show = sys.stderr.isatty() if args.progress is None else args.progress
+    rmap = robustness_map(cfg, [e / 100 for e in args.erk], [e / 100 for e in args.erc],
+                          controller, args.method, progress=show)
+    write_map(rmap, args.out, args.config)
+    print(f"{args.out}: {rmap.method} ({'; '.join(rmap.notes)})")
+    print(rmap.table.to_string(index=False, float_format=lambda v: f"{v:.6g}"))
+    return 0
