@@ -38,7 +38,8 @@ def test_kinds() -> None:
 def test_signature_takes_no_structure() -> None:
     """The design sees the actuator model and the VCO only (the point of VCO-MFC)."""
     params = list(inspect.signature(design_controller).parameters)
-    assert params == ["kind", "params", "sample_time", "actuator", "vco"]
+    assert params == ["kind", "params", "sample_time", "actuator", "vco", "force"]
+    assert inspect.signature(design_controller).parameters["force"].kind.name == "KEYWORD_ONLY"
 
 
 def test_design_is_pure_and_deterministic() -> None:

@@ -124,6 +124,8 @@ def _vco_gate(act: ActuatorParams, vco: VCOParams, band: Any, force: bool) -> No
         lo, hi = (float(b) for b in band)
     except (TypeError, ValueError):
         return  # the kind's own reader reports a malformed band_hz
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+        return
     result = check_vco(act, vco, (lo, hi))
     if result.passed:
         return
