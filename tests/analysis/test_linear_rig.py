@@ -15,7 +15,7 @@ def _cfg(structure: dict, **actuator: float) -> RigConfig:
     return RigConfig.from_dict(
         {
             "simulation": {"step": 5e-5, "duration": 1.0},
-            "structure" if "preset" not in structure or "rig" not in structure["preset"] else "rig": structure,
+            "structure": structure,
             "actuator": {"preset": "proof-mass", **actuator},
         },
         source="test",
@@ -29,7 +29,9 @@ def _frf(model, freq):
     )
 
 
-@pytest.mark.parametrize(("structure", "rig"), [("rco", "rig_sdof"), ("structure5", "rig_chain2dof")])
+@pytest.mark.parametrize(
+    ("structure", "rig"), [("rco", "rig_sdof"), ("structure5", "rig_chain2dof")]
+)
 def test_coupled_model_equals_monolithic_rig(structure, rig):
     with build_rig(_cfg({"preset": structure})) as coupled:
         lin_c = linear_rig_model(coupled)
