@@ -112,15 +112,26 @@ class RigConfig:
 
 
 def load_config(path: str | Path) -> RigConfig:
-    """Read and check a rig configuration file."""
+    """Read and check a rig configuration: a TOML file, or an SSP rig (``.ssd``/``.ssp``).
+
+    A TOML file may name its rig with a top-level ``ssp = "rig.ssd"`` instead of port maps;
+    an SSP file alone gives the rig with every other section at its default.
+    """
+    from vco_cosim.cosim.ssp import config_from_ssp, expand_ssp
+
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: no such configuration file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path.name}: not valid TOML ({exc})") from None
-    return RigConfig.from_dict(data, source=path.name, base_dir=path.resolve().parent)
+    base_dir = path.resolve().parent
+    if path.suffix.lower() in (".ssd", ".ssp"):
+        data = config_from_ssp(path, {})
+    else:
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{path.name}: not valid TOML ({exc})") from None
+        data = expand_ssp(data, base_dir)
+    return RigConfig.from_dict(data, source=path.name, base_dir=base_dir)
 
 
 # --- checking helpers --------------------------------------------------------------------
