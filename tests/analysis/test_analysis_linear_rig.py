@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from vco_cosim.analysis.frf import discrete_frf
-from vco_cosim.analysis.linear_rig import linear_rig_model, time_invariant_model
+from vco_cosim.analysis.linear_rig import linear_rig_model, lti_model
 from vco_cosim.cosim.config import RigConfig
 from vco_cosim.cosim.rig import build_rig
 
@@ -23,7 +23,7 @@ def _cfg(structure: dict, **actuator: float) -> RigConfig:
 
 
 def _frf(model, freq):
-    A, B, C, D = model.as_tuple()
+    A, B, C, D = model
     return np.array(
         [C[0] @ np.linalg.solve(2j * np.pi * f * np.eye(len(A)) - A, B) + D[0] for f in freq]
     )
@@ -37,8 +37,8 @@ def test_coupled_model_equals_monolithic_rig(structure, rig):
         lin_c = linear_rig_model(coupled)
     with build_rig(RigConfig.from_dict({"rig": {"preset": rig}}, source="t")) as mono:
         lin_m = linear_rig_model(mono)
-    eig_c = np.sort_complex(np.linalg.eigvals(lin_c.A))
-    eig_m = np.sort_complex(np.linalg.eigvals(lin_m.A))
+    eig_c = np.sort_complex(np.linalg.eigvals(lin_c[0]))
+    eig_m = np.sort_complex(np.linalg.eigvals(lin_m[0]))
     np.testing.assert_allclose(eig_c, eig_m, rtol=1e-9)
     freq = np.geomspace(5, 2000, 50)
     np.testing.assert_allclose(_frf(lin_c, freq), _frf(lin_m, freq), rtol=1e-8)
@@ -64,19 +64,19 @@ def test_sdof_model_matches_the_analytic_coupled_equations():
 
 def test_actuator_errors_reach_the_physical_model_only():
     with build_rig(_cfg({"preset": "rco"})) as nominal:
-        a0 = linear_rig_model(nominal).A
+        a0 = linear_rig_model(nominal)[0]
     with build_rig(_cfg({"preset": "rco"}, stiffness_error=0.5, damping_error=-0.5)) as rig:
-        a1 = linear_rig_model(rig).A
+        a1 = linear_rig_model(rig)[0]
         assert rig.actuator_nominal["k0"] == pytest.approx(3518.0)
     assert not np.allclose(a0, a1)
 
 
-def test_time_varying_structures_have_no_time_invariant_model():
+def test_time_varying_structures_have_no_lti_model():
     with build_rig(_cfg({"preset": "rco"})) as rig:
-        assert time_invariant_model(rig, 10.0) is not None
+        assert lti_model(rig, 10.0) is not None
     for preset in ("s2", "tv2dof-t3.5"):
         with build_rig(_cfg({"preset": preset})) as rig:
-            assert time_invariant_model(rig, 20.0) is None, preset
+            assert lti_model(rig, 20.0) is None, preset
 
 
 def test_exact_frf_of_open_loop_peaks_at_the_coupled_resonance():
@@ -84,8 +84,8 @@ def test_exact_frf_of_open_loop_peaks_at_the_coupled_resonance():
         lin = linear_rig_model(rig)
     from vco_cosim.analysis.frf import close_loop_sampled
 
-    A, B, C, D = close_loop_sampled(lin.as_tuple(), None, 5e-5)
+    A, B, C, D = close_loop_sampled(lin, None, 5e-5)
     f = np.linspace(140, 150, 2001)
     peak = f[np.argmax(np.abs(discrete_frf(A, B, C, D, 5e-5, f)))]
-    wn = np.abs(np.linalg.eigvals(lin.A)).max() / (2 * np.pi)
+    wn = np.abs(np.linalg.eigvals(lin[0])).max() / (2 * np.pi)
     assert peak == pytest.approx(wn, rel=2e-3)

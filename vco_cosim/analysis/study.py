@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from vco_cosim.analysis.frf import close_loop_sampled, discrete_frf, estimate_from_result, frf_db
-from vco_cosim.analysis.linear_rig import time_invariant_model
+from vco_cosim.analysis.linear_rig import lti_model
 from vco_cosim.analysis.peaks import peak_table
 from vco_cosim.cosim.config import RigConfig
 from vco_cosim.cosim.master import SimulationResult, simulate
@@ -76,13 +76,13 @@ def exact_frf(
     ctrl = _linear_controller(controller)
     if ctrl is None:
         return None
-    model = time_invariant_model(rig, cfg.duration)
+    model = lti_model(rig, cfg.duration)
     if model is None:
         return None
     hold = _disturbance_hold(rig)
     out = []
     for k in (None, ctrl):
-        A, B, C, D = close_loop_sampled(model.as_tuple(), k, cfg.step, disturbance_hold=hold)
+        A, B, C, D = close_loop_sampled(model, k, cfg.step, disturbance_hold=hold)
         out.append(discrete_frf(A, B, C, D, cfg.step, freq_hz))
     return out[0], out[1]
 

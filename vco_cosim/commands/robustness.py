@@ -24,15 +24,35 @@ HELP = "ErK x ErC map of stability and peak reduction (Tables 3.2, 3.3, 3.6, 3.7
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("config", type=Path, help="rig configuration (TOML)")
-    parser.add_argument("--erk", type=float, nargs="+", default=list(DEFAULT_ERRORS_PCT),
-                        metavar="PCT", help="actuator stiffness errors [%%]")
-    parser.add_argument("--erc", type=float, nargs="+", default=list(DEFAULT_ERRORS_PCT),
-                        metavar="PCT", help="actuator damping errors [%%]")
+    parser.add_argument(
+        "--erk",
+        type=float,
+        nargs="+",
+        default=list(DEFAULT_ERRORS_PCT),
+        metavar="PCT",
+        help="actuator stiffness errors [%%]",
+    )
+    parser.add_argument(
+        "--erc",
+        type=float,
+        nargs="+",
+        default=list(DEFAULT_ERRORS_PCT),
+        metavar="PCT",
+        help="actuator damping errors [%%]",
+    )
     parser.add_argument("--out", type=Path, default=Path("robustness"), help="output folder")
-    parser.add_argument("--controller", type=Path, default=None,
-                        help="controller.json to use instead of the configured design")
-    parser.add_argument("--method", choices=("auto", "linear", "simulate"), default="auto",
-                        help="exact sampled-data FRF (linear) or simulation + H1")
+    parser.add_argument(
+        "--controller",
+        type=Path,
+        default=None,
+        help="controller.json to use instead of the configured design",
+    )
+    parser.add_argument(
+        "--method",
+        choices=("auto", "linear", "simulate"),
+        default="auto",
+        help="exact sampled-data FRF (linear) or simulation + H1",
+    )
     progress = parser.add_mutually_exclusive_group()
     progress.add_argument("--progress", dest="progress", action="store_true", default=None)
     progress.add_argument("--no-progress", dest="progress", action="store_false")
@@ -55,11 +75,19 @@ def write_map(rmap: RobustnessMap, out: Path, config: Path) -> None:
 
     out.mkdir(parents=True, exist_ok=True)
     _write_text(out / "robustness.csv", rmap.table.to_csv(index=False))
-    meta = {"config": str(config), "method": rmap.method, "notes": rmap.notes,
-            "controller_kind": rmap.controller_kind, "open_loop_peaks_hz": rmap.peaks_hz}
+    meta = {
+        "config": str(config),
+        "method": rmap.method,
+        "notes": rmap.notes,
+        "controller_kind": rmap.controller_kind,
+        "open_loop_peaks_hz": rmap.peaks_hz,
+    }
     _write_text(out / "robustness.json", json.dumps(meta, indent=2) + "\n")
-    plot_robustness_map(rmap, out / "robustness.png",
-                        f"{config.name}: {rmap.controller_kind}, reduction at open-loop peaks")
+    plot_robustness_map(
+        rmap,
+        out / "robustness.png",
+        f"{config.name}: {rmap.controller_kind}, reduction at open-loop peaks",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -70,8 +98,14 @@ def run(args: argparse.Namespace) -> int:
 
         controller = load_controller(args.controller)
     show = sys.stderr.isatty() if args.progress is None else args.progress
-    rmap = robustness_map(cfg, [e / 100 for e in args.erk], [e / 100 for e in args.erc],
-                          controller, args.method, progress=show)
+    rmap = robustness_map(
+        cfg,
+        [e / 100 for e in args.erk],
+        [e / 100 for e in args.erc],
+        controller,
+        args.method,
+        progress=show,
+    )
     write_map(rmap, args.out, args.config)
     print(f"{args.out}: {rmap.method} ({'; '.join(rmap.notes)})")
     print(rmap.table.to_string(index=False, float_format=lambda v: f"{v:.6g}"))

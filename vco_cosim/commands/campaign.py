@@ -1,0 +1,62 @@
+"""`vco-cosim campaign SWEEP.toml --out DIR [--scheduler ADDRESS] [--workers N] [--limit N]`.
+
+Runs every combination of a sweep's grid (or each entry of its list) on top of its base
+rig configuration, in local processes or on a Dask cluster, and writes DIR/results.csv
+(one row per run). Rerunning resumes: finished runs (DIR/runs/<id>.json) are skipped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from vco_cosim.campaign.runner import run_campaign
+from vco_cosim.campaign.sweep import load_sweep
+
+NAME = "campaign"
+HELP = "run a sweep (grid or list of config overrides) locally or on a Dask cluster"
+EXIT_FAILED = 4
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("sweep", type=Path, help="sweep file (TOML): base, [grid] / [[list]]")
+    parser.add_argument("--out", type=Path, required=True, help="campaign folder")
+    parser.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler, e.g. tcp://h:8786"
+    )
+    parser.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (default: CPUs)"
+    )
+    parser.add_argument(
+        "--limit", type=int, default=None, help="run at most N of the missing runs, then stop"
+    )
+    parser.add_argument(
+        "--retry-failed", action="store_true", help="rerun the runs recorded as errors"
+    )
+    progress = parser.add_mutually_exclusive_group()
+    progress.add_argument("--progress", dest="progress", action="store_true", default=None)
+    progress.add_argument("--no-progress", dest="progress", action="store_false")
+
+
+def run(args: argparse.Namespace) -> int:
+    sweep = load_sweep(args.sweep)
+    if args.workers is not None and args.workers < 1:
+        from vco_cosim.errors import ConfigError
+
+        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    show = sys.stderr.isatty() if args.progress is None else args.progress
+    stats = run_campaign(
+        sweep,
+        args.out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        limit=args.limit,
+        retry_failed=args.retry_failed,
+        progress=show,
+    )
+    print(
+        f"{stats.results}: {stats.total} runs, {stats.skipped} already done, "
+        f"{stats.executed} executed ({stats.failed} failed)"
+    )
+    return EXIT_FAILED if stats.failed else 0
