@@ -40,6 +40,7 @@ from vco_cosim.cosim.signals import (
     sensor_noise,
 )
 from vco_cosim.errors import ConfigError, SimulationError
+from vco_cosim.metrics import performance_index
 
 COLUMNS = (
     "time",
@@ -78,13 +79,10 @@ class NullController:
         return 0.0
 
 
-def performance_index(y: np.ndarray, fs: float, n: int = L_INTERVAL) -> list[float]:
-    """Index L (3.57): L_i = (1/fs) sum of y[k]^2 over the i-th complete n-sample interval."""
-    m = (len(y) // n) * n
-    if m == 0:
-        return []
-    blocks = np.asarray(y[:m], dtype=float).reshape(-1, n)
-    return [float(v) for v in (blocks**2).sum(axis=1) / fs]
+def _finite_prefix(a: np.ndarray) -> np.ndarray:
+    """The samples before the first NaN/inf (a diverged run's record ends in them)."""
+    bad = np.flatnonzero(~np.isfinite(a))
+    return a if bad.size == 0 else a[: bad[0]]
 
 
 def _rms(a: np.ndarray) -> float:
@@ -120,7 +118,7 @@ class SimulationResult:
             "rms_acceleration_true": _rms(self.data["acceleration_true"].to_numpy()),
             "rms_control": _rms(self.data["control"].to_numpy()),
             "rms_disturbance": _rms(self.data["disturbance"].to_numpy()),
-            "L": performance_index(y, 1.0 / self.step),
+            "L": performance_index(_finite_prefix(y), 1.0 / self.step, L_INTERVAL).tolist(),
             "L_interval_samples": L_INTERVAL,
             "stable": self.stable,
             "steps": self.steps,
