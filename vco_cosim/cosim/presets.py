@@ -7,15 +7,13 @@ manifest's ``fmus`` list (file, role, ports, default parameters).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from vco_cosim.errors import ConfigError, FmuError
+from vco_cosim.fmu.catalogue import MANIFEST_NAME, load_manifest
 from vco_cosim.paths import fmus_dir
-
-MANIFEST_NAME = "manifest.json"
 
 
 @dataclass(frozen=True)
@@ -35,13 +33,7 @@ class Preset:
 
 def _manifest(folder: Path | None) -> tuple[Path, dict[str, Any]]:
     folder = fmus_dir() if folder is None else Path(folder)
-    path = folder / MANIFEST_NAME
-    if not path.is_file():
-        raise FmuError(f"{path}: no FMU manifest; run `vco-cosim build-fmus` first")
-    try:
-        return folder, json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise FmuError(f"{path}: not valid JSON ({exc})") from None
+    return folder, load_manifest(folder)
 
 
 def _preset_table(manifest: dict[str, Any]) -> dict[str, dict[str, Any]]:

@@ -123,19 +123,11 @@ def variables_of(model_description: Any) -> dict[str, Variable]:
 
 
 def read_description(path: Path) -> Any:
-    """fmpy's model description of ``path``; errors name the file."""
-    from fmpy import read_model_description
+    """fmpy's model description of ``path``, after the project's FMU checks (zip,
+    modelDescription.xml, FMI 2.0, a binary for this platform); errors name the file."""
+    from vco_cosim.fmu.inspect import open_fmu_description
 
-    path = Path(path)
-    if not path.is_file():
-        raise FmuError(f"{path}: no such FMU")
-    try:
-        md = read_model_description(str(path), validate=False)
-    except Exception as exc:  # fmpy raises bare Exceptions for every kind of bad FMU
-        raise FmuError(f"{path}: not a usable FMU ({exc})") from None
-    if md.fmiVersion != "2.0":
-        raise FmuError(f"{path}: FMI {md.fmiVersion} is not supported (FMI 2.0 only)")
-    return md
+    return open_fmu_description(path)
 
 
 class _Logger:
