@@ -175,14 +175,6 @@ def reject_unknown(params: dict[str, Any], kind: str) -> None:
         raise DesignError(f"unknown parameter(s) for kind {kind!r}: {', '.join(sorted(params))}")
 
 
-def require_vco(actuator: ActuatorParams, vco: VCOParams, band_hz: tuple[float, float]) -> None:
-    """DesignError unless the VCO satisfies (A4), (2.17)-(2.20) for the band."""
-    result = check_vco(actuator, vco, band_hz)
-    if not result.passed:
-        reasons = "; ".join(c.reason for c in result.failures())
-        raise DesignError(f"VCO unsuitable for band {band_hz} Hz: {reasons}")
-
-
 def require_nyquist(sample_time: float, band_hz: tuple[float, float]) -> None:
     """DesignError unless the Nyquist frequency 1/(2 Ts) lies above the controlled band."""
     if not 0.5 / sample_time > band_hz[1]:

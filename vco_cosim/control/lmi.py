@@ -1,0 +1,412 @@
+"""LMI synthesis of full-order output-feedback controllers, plant scaling and norm checks.
+
+The synthesis LMIs are the change-of-variables formulation for continuous-time output
+feedback with one common Lyapunov matrix (Scherer, Gahinet, Chilali, "Multiobjective
+output-feedback control via LMI optimization", IEEE TAC 42(7), 1997; Gahinet & Apkarian,
+"A linear matrix inequality approach to H-infinity control", IJRNC 4, 1994).  With the
+closed-loop Lyapunov matrix P = [[X, N], [N', *]], P^-1 = [[Y, M], [M', *]] and the
+controller variables
+
+    A^ = N Ak M' + N Bk Cy Y + X Bu Ck M' + X (A + Bu Dk Cy) Y,
+    B^ = N Bk + X Bu Dk,   C^ = Ck M' + Dk Cy Y,   D^ = Dk,
+
+the congruence diag([[Y, I], [M', 0]], I, I) turns the bounded-real and the H2 Lyapunov
+inequalities of the closed loop into LMIs in (X, Y, A^, B^, C^, D^).  The H2 channel must
+have zero closed-loop feedthrough.  The plant is assumed to have Dyu = 0 during synthesis;
+:func:`absorb_dyu` restores a nonzero Dyu afterwards (the controller sees y - Dyu u).
+
+The raw VCO plant is far too badly scaled for an interior-point solver (entries ~1e11,
+modes at 21 Hz and 42 kHz), so every synthesis runs on :func:`scale_plant`'s output (time
+scaling, diagonal state balancing, signal scaling); the controller is mapped back with
+:func:`unscale_controller` and all norms are re-checked in the original coordinates.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import cvxpy as cp
+import numpy as np
+import scipy.linalg as sla
+import scipy.signal as ss
+from numpy.typing import NDArray
+
+from vco_cosim.errors import DesignError
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """Continuous-time x' = A x + B u, y = C x + D u."""
+
+    A: Array
+    B: Array
+    C: Array
+    D: Array
+
+    def freqresp(self, omega: Array) -> NDArray[np.complex128]:
+        """Frequency response G(j w), shape (len(omega), ny, nu)."""
+        n = self.A.shape[0]
+        out = np.empty((len(omega), self.C.shape[0], self.B.shape[1]), complex)
+        for i, w in enumerate(omega):
+            out[i] = self.C @ np.linalg.solve(1j * w * np.eye(n) - self.A, self.B) + self.D
+        return out
+
+    @property
+    def poles(self) -> NDArray[np.complex128]:
+        return np.linalg.eigvals(self.A)
+
+
+@dataclass(frozen=True)
+class GeneralizedPlant:
+    """x' = A x + Bw w + Bu u;  z = Cz x + Dzw w + Dzu u;  y = Cy x + Dyw w + Dyu u."""
+
+    A: Array
+    Bw: Array
+    Bu: Array
+    Cz: Array
+    Dzw: Array
+    Dzu: Array
+    Cy: Array
+    Dyw: Array
+    Dyu: Array
+
+    @property
+    def n(self) -> int:
+        return int(self.A.shape[0])
+
+    def closed_loop(self, k: StateSpace) -> StateSpace:
+        """Lower LFT F_l(G, K) from w to z, with the algebraic loop through Dyu solved."""
+        e = np.linalg.inv(np.eye(k.D.shape[0]) - k.D @ self.Dyu)
+        # u = E (Ck xi + Dk Cy x + Dk Dyw w);  y = Cy x + Dyw w + Dyu u
+        ux, uk, uw = e @ k.D @ self.Cy, e @ k.C, e @ k.D @ self.Dyw
+        yx, yk, yw = self.Cy + self.Dyu @ ux, self.Dyu @ uk, self.Dyw + self.Dyu @ uw
+        a = np.block([[self.A + self.Bu @ ux, self.Bu @ uk], [k.B @ yx, k.A + k.B @ yk]])
+        b = np.vstack([self.Bw + self.Bu @ uw, k.B @ yw])
+        c = np.hstack([self.Cz + self.Dzu @ ux, self.Dzu @ uk])
+        d = self.Dzw + self.Dzu @ uw
+        return StateSpace(a, b, c, d)
+
+    def rows(self, idx: list[int]) -> GeneralizedPlant:
+        """The same plant keeping only the performance outputs z[idx]."""
+        return replace(self, Cz=self.Cz[idx], Dzw=self.Dzw[idx], Dzu=self.Dzu[idx])
+
+
+@dataclass(frozen=True)
+class Scaling:
+    """t = tau / omega, x = Tx xs, w = sw ws, u = su us, z = sz zs, y = sy ys (diagonals)."""
+
+    omega: float
+    tx: Array
+    sw: Array
+    su: Array
+    sz: Array
+    sy: Array
+
+
+def scale_plant(
+    g: GeneralizedPlant, omega: float, sw: Array, sz: Array
+) -> tuple[GeneralizedPlant, Scaling]:
+    """Time-scale by omega, balance the states (scipy matrix_balance), unit-norm u and y rows.
+
+    The disturbance and performance scalings sw, sz are chosen by the caller because they
+    change the norms (||Ts|| = ||diag(1/sz) T diag(sw)||, H2 additionally / sqrt(omega)).
+    """
+    a = g.A / omega
+    _, (tx, _) = sla.matrix_balance(a, permute=False, separate=True)
+    t, ti = np.diag(tx), np.diag(1.0 / tx)
+    bu0 = ti @ g.Bu / omega
+    su = 1.0 / np.maximum(np.linalg.norm(bu0, axis=0), 1e-300)
+    cy0 = np.hstack([g.Cy @ t, g.Dyw * sw, g.Dyu * su])
+    sy = np.maximum(np.linalg.norm(cy0, axis=1), 1e-300)
+    isz, isy = np.diag(1.0 / sz), np.diag(1.0 / sy)
+    gs = GeneralizedPlant(
+        A=ti @ a @ t,
+        Bw=ti @ g.Bw * sw / omega,
+        Bu=bu0 * su,
+        Cz=isz @ g.Cz @ t,
+        Dzw=isz @ g.Dzw * sw,
+        Dzu=isz @ g.Dzu * su,
+        Cy=isy @ g.Cy @ t,
+        Dyw=isy @ g.Dyw * sw,
+        Dyu=isy @ g.Dyu * su,
+    )
+    return gs, Scaling(float(omega), tx, np.asarray(sw, float), su, np.asarray(sz, float), sy)
+
+
+def unscale_controller(k: StateSpace, s: Scaling) -> StateSpace:
+    """Map a controller designed for the scaled plant back to original time and signals."""
+    isy = np.diag(1.0 / s.sy)
+    su = np.diag(s.su)
+    return StateSpace(s.omega * k.A, s.omega * k.B @ isy, su @ k.C, su @ k.D @ isy)
+
+
+def absorb_dyu(k: StateSpace, dyu: Array) -> StateSpace:
+    """Controller K for y from K~ designed on y~ = y - Dyu u:  K = (I + K~ Dyu)^-1 K~."""
+    e = np.linalg.inv(np.eye(k.D.shape[0]) + k.D @ dyu)
+    a = k.A - k.B @ dyu @ e @ k.C
+    b = k.B - k.B @ dyu @ e @ k.D
+    return StateSpace(a, b, e @ k.C, e @ k.D)
+
+
+def _sym(m: cp.Expression) -> cp.Expression:
+    return 0.5 * (m + m.T)
+
+
+@dataclass
+class _Vars:
+    x: cp.Variable
+    y: cp.Variable
+    ah: cp.Variable
+    bh: cp.Variable
+    ch: cp.Variable
+    dh: cp.Variable | np.ndarray
+
+
+def _variables(g: GeneralizedPlant, strictly_proper: bool) -> _Vars:
+    n, nu, ny = g.n, g.Bu.shape[1], g.Cy.shape[0]
+    dh = np.zeros((nu, ny)) if strictly_proper else cp.Variable((nu, ny))
+    return _Vars(
+        cp.Variable((n, n), symmetric=True),
+        cp.Variable((n, n), symmetric=True),
+        cp.Variable((n, n)),
+        cp.Variable((n, ny)),
+        cp.Variable((nu, n)),
+        dh,
+    )
+
+
+def _blocks(g: GeneralizedPlant, v: _Vars, rows: list[int]):
+    """The transformed closed-loop matrices (A, B, C, D) of the change of variables."""
+    a, bw, bu, cy, dyw = g.A, g.Bw, g.Bu, g.Cy, g.Dyw
+    cz, dzw, dzu = g.Cz[rows], g.Dzw[rows], g.Dzu[rows]
+    acal = cp.bmat([[a @ v.y + bu @ v.ch, a + bu @ v.dh @ cy], [v.ah, v.x @ a + v.bh @ cy]])
+    bcal = cp.vstack([bw + bu @ v.dh @ dyw, v.x @ bw + v.bh @ dyw])
+    ccal = cp.hstack([cz @ v.y + dzu @ v.ch, cz + dzu @ v.dh @ cy])
+    dcal = dzw + dzu @ v.dh @ dyw
+    return acal, bcal, ccal, dcal
+
+
+def _hinf_lmi(g: GeneralizedPlant, v: _Vars, rows: list[int], gamma, eps: float):
+    acal, bcal, ccal, dcal = _blocks(g, v, rows)
+    nw, nz = g.Bw.shape[1], len(rows)
+    m = cp.bmat(
+        [
+            [acal + acal.T, bcal, ccal.T],
+            [bcal.T, -gamma * np.eye(nw), dcal.T],
+            [ccal, dcal, -gamma * np.eye(nz)],
+        ]
+    )
+    return _sym(m) << -eps * np.eye(m.shape[0])
+
+
+def _h2_lmis(g: GeneralizedPlant, v: _Vars, rows: list[int], eps: float):
+    acal, bcal, ccal, dcal = _blocks(g, v, rows)
+    nw, nz, n = g.Bw.shape[1], len(rows), g.n
+    q = cp.Variable((nz, nz), symmetric=True)
+    m1 = cp.bmat([[acal + acal.T, bcal], [bcal.T, -np.eye(nw)]])
+    m2 = cp.bmat([[q, ccal], [ccal.T, _lyap(v, n)]])
+    cons = [_sym(m1) << -eps * np.eye(m1.shape[0]), _sym(m2) >> 0]
+    if isinstance(dcal, cp.Expression):
+        cons.append(dcal == 0)
+    elif np.any(np.asarray(dcal) != 0):
+        raise DesignError("H2 channel has a direct feedthrough from w: its H2 norm is infinite")
+    return cons, cp.trace(q)
+
+
+def _lyap(v: _Vars, n: int) -> cp.Expression:
+    return cp.bmat([[v.y, np.eye(n)], [np.eye(n), v.x]])
+
+
+def _common(v: _Vars, n: int, eps: float, bound: float) -> list:
+    """[[Y, I], [I, X]] > 0 and a bound on X, Y that keeps the controller well conditioned."""
+    lyap = _lyap(v, n)
+    return [_sym(lyap) >> eps * np.eye(2 * n), v.x << bound * np.eye(n), v.y << bound * np.eye(n)]
+
+
+def _solve(prob: cp.Problem, what: str) -> None:
+    for solver in ("CLARABEL", "SCS"):
+        try:
+            prob.solve(solver=solver)
+        except cp.error.SolverError:
+            continue
+        if prob.status in ("optimal", "optimal_inaccurate"):
+            return
+    raise DesignError(f"{what}: the LMI is infeasible (solver status {prob.status!r})")
+
+
+def _controller(g: GeneralizedPlant, v: _Vars) -> StateSpace:
+    """Recover (Ak, Bk, Ck, Dk) from the LMI variables with M = I, N = I - X Y."""
+    x, y, ah, bh, ch = (np.asarray(t.value) for t in (v.x, v.y, v.ah, v.bh, v.ch))
+    dk = np.asarray(v.dh.value) if isinstance(v.dh, cp.Variable) else v.dh
+    x, y = 0.5 * (x + x.T), 0.5 * (y + y.T)
+    n_mat = np.eye(g.n) - x @ y
+    ck = ch - dk @ g.Cy @ y
+    bk = np.linalg.solve(n_mat, bh - x @ g.Bu @ dk)
+    rest = ah - n_mat @ bk @ g.Cy @ y - x @ g.Bu @ ck - x @ (g.A + g.Bu @ dk @ g.Cy) @ y
+    ak = np.linalg.solve(n_mat, rest)
+    return StateSpace(ak, bk, ck, dk)
+
+
+def hinf_synthesis(
+    g: GeneralizedPlant,
+    *,
+    backoff: float = 1.05,
+    eps: float = 1e-7,
+    bound: float = 1e4,
+    strictly_proper: bool = False,
+) -> tuple[StateSpace, float]:
+    """Minimise gamma with ||F_l(G, K)||_inf < gamma (Gahinet-Apkarian LMI, Dyu = 0).
+
+    A second solve at backoff * gamma_opt keeps the controller away from the ill-conditioned
+    optimum (X Y -> I).  Returns (K, gamma_bound) in the plant's (scaled) coordinates.
+    """
+    rows = list(range(g.Cz.shape[0]))
+    v = _variables(g, strictly_proper)
+    gam = cp.Variable(nonneg=True)
+    cons = [_hinf_lmi(g, v, rows, gam, eps), *_common(v, g.n, eps, bound)]
+    prob = cp.Problem(cp.Minimize(gam), cons)
+    _solve(prob, "H-infinity synthesis")
+    gmax = backoff * float(gam.value)
+    v = _variables(g, strictly_proper)
+    cons = [_hinf_lmi(g, v, rows, gmax, eps), *_common(v, g.n, eps, bound)]
+    prob = cp.Problem(cp.Minimize(cp.trace(v.x) + cp.trace(v.y)), cons)
+    _solve(prob, "H-infinity synthesis")
+    return _controller(g, v), gmax
+
+
+def mixed_synthesis(
+    g: GeneralizedPlant,
+    rows_2: list[int],
+    rows_inf: list[int],
+    gamma: float,
+    *,
+    eps: float = 1e-7,
+    bound: float = 1e4,
+    strictly_proper: bool = False,
+) -> tuple[StateSpace, float]:
+    """min ||T_z2w||_2 s.t. ||T_zinf w||_inf < gamma, common Lyapunov matrix (SGC 1997).
+
+    Returns (K, nu) with nu the LMI's upper bound on ||T_z2w||_2 (scaled coordinates).
+    """
+    v = _variables(g, strictly_proper)
+    h2_cons, obj = _h2_lmis(g, v, rows_2, eps)
+    cons = [_hinf_lmi(g, v, rows_inf, gamma, eps), *h2_cons, *_common(v, g.n, eps, bound)]
+    prob = cp.Problem(cp.Minimize(obj), cons)
+    _solve(prob, f"mixed H2/H-infinity synthesis with gamma = {gamma:g}")
+    return _controller(g, v), float(np.sqrt(max(obj.value, 0.0)))
+
+
+def h2_norm(sys: StateSpace) -> float:
+    """||G||_2 from the controllability Gramian; inf for unstable or nonzero D."""
+    if np.max(sys.poles.real) >= 0 or np.any(sys.D != 0):
+        return float("inf")
+    a, (t, _) = sla.matrix_balance(sys.A, permute=False, separate=True)
+    b = sys.B / t[:, None]
+    c = sys.C * t[None, :]
+    wc = sla.solve_continuous_lyapunov(a, -b @ b.T)
+    return float(np.sqrt(max(np.trace(c @ wc @ c.T), 0.0)))
+
+
+def hinf_norm(
+    sys: StateSpace, *, points: int = 4000, rtol: float = 1e-9, gains=None
+) -> tuple[float, float]:
+    """(peak gain, frequency [rad/s]): log sweep over the pole range, every local maximum of
+    the sweep refined by golden section.  Independent of slycot's Hamiltonian test (ab13dd);
+    inf for an unstable system.  ``gains(w)`` replaces the evaluation of sys (see lft_gains)."""
+    p = sys.poles
+    gf = gains or (lambda w: _gains(sys, w))
+    if p.size and np.max(p.real) >= 0:
+        return float("inf"), float("nan")
+    mag = np.abs(p[np.abs(p) > 0]) if p.size else np.array([1.0])
+    lo, hi = max(mag.min() / 100, 1e-6), mag.max() * 100
+    extra = np.abs(p.imag[p.imag > 0])
+    w = np.unique(np.concatenate([np.geomspace(lo, hi, points), extra, extra * 0.999]))
+    gains = gf(w)
+    best = (float(gf(np.array([0.0]))[0]), 0.0)
+    peaks = [
+        i for i in range(1, w.size - 1) if gains[i] >= gains[i - 1] and gains[i] >= gains[i + 1]
+    ]
+    for i in [*peaks, int(np.argmax(gains))]:
+        a, b = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
+        cand = _golden(gf, a, b, rtol)
+        if cand[0] > best[0]:
+            best = cand
+    return best
+
+
+def lft_gains(g: GeneralizedPlant, k: StateSpace, cols: slice = slice(None), rows=None):
+    """w -> ||F_l(G, K)(j w)||_2 from the FRFs of G and K separately (each well conditioned;
+    the closed-loop realisation spans 1e2..1e11 rad/s and loses ~1e-5 in a direct solve)."""
+    rows = slice(None) if rows is None else rows
+    gz = StateSpace(
+        g.A,
+        np.hstack([g.Bw, g.Bu]),
+        np.vstack([g.Cz, g.Cy]),
+        np.block([[g.Dzw, g.Dzu], [g.Dyw, g.Dyu]]),
+    )
+    nw, nz = g.Bw.shape[1], g.Cz.shape[0]
+
+    def gains(w: Array) -> Array:
+        out = np.empty(len(w))
+        for i, (h, kk) in enumerate(zip(gz.freqresp(w), k.freqresp(w), strict=True)):
+            g11, g12, g21, g22 = h[:nz, :nw], h[:nz, nw:], h[nz:, :nw], h[nz:, nw:]
+            t = g11 + g12 @ kk @ np.linalg.solve(np.eye(g22.shape[0]) - g22 @ kk, g21)
+            out[i] = np.linalg.norm(t[rows][:, cols], 2)
+        return out
+
+    return gains
+
+
+def _gains(sys: StateSpace, w: Array) -> Array:
+    return np.array([np.linalg.norm(g, 2) for g in sys.freqresp(w)])
+
+
+def _golden(gf, a: float, b: float, rtol: float) -> tuple[float, float]:
+    r = (np.sqrt(5) - 1) / 2
+    la, lb = np.log(max(a, 1e-12)), np.log(b)
+    f = lambda lw: float(gf(np.array([np.exp(lw)]))[0])  # noqa: E731
+    c, d = lb - r * (lb - la), la + r * (lb - la)
+    fc, fd = f(c), f(d)
+    while lb - la > rtol:
+        if fc > fd:
+            lb, d, fd = d, c, fc
+            c = lb - r * (lb - la)
+            fc = f(c)
+        else:
+            la, c, fc = c, d, fd
+            d = la + r * (lb - la)
+            fd = f(d)
+    lw = 0.5 * (la + lb)
+    return f(lw), float(np.exp(lw))
+
+
+def zoh(k: StateSpace, ts: float) -> StateSpace:
+    """Step-invariant (ZOH) discretisation of a continuous controller (lqr.py's "zoh").
+
+    Chosen over Tustin because the H-infinity controllers have poles at 1e6-1e11 rad/s:
+    Tustin maps them onto z ~ -1 (a marginal Nyquist mode; #3.2's sampled rig loop then has
+    spectral radius 1.015), ZOH maps them to z ~ 0.
+    """
+    ad, bd, cd, dd, _ = ss.cont2discrete((k.A, k.B, k.C, k.D), ts, "zoh")
+    return StateSpace(*(np.asarray(m, dtype=float) for m in (ad, bd, cd, dd)))
+
+
+def sampled_loop_radius(
+    a: Array, b: Array, c: Array, du: float, kd: StateSpace, ts: float
+) -> float:
+    """Spectral radius of a ZOH-sampled plant (x' = A x + b u, y = c x + du u) in the loop.
+
+    Project contract: y_k = c x_k + du u_{k-1}; u_k = Ck xi_k + Dk y_k, held on [t_k, t_k+1).
+    """
+    n = a.shape[0]
+    blk = np.zeros((n + 1, n + 1))
+    blk[:n, :n], blk[:n, n:] = a, b
+    e = sla.expm(blk * ts)
+    ad, bd = e[:n, :n], e[:n, n:]
+    cy = np.hstack([c, [[du]]])  # y_k from [x_k, u_{k-1}]
+    ap = np.block([[ad, np.zeros((n, 1))], [np.zeros((1, n + 1))]])
+    bp = np.vstack([bd, [[1.0]]])
+    acl = np.block([[ap + bp @ kd.D @ cy, bp @ kd.C], [kd.B @ cy, kd.A]])
+    return float(np.max(np.abs(np.linalg.eigvals(acl))))
