@@ -1,0 +1,51 @@
+"""Quick variant of Table 5.3: every structure and controller, finite sums."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from vco_cosim.reproduce import run_reproduction
+from vco_cosim.reproduce.chapter5 import CONTROLLERS, PRESETS
+
+
+def test_table_5_3_quick(tmp_path):
+    rep = run_reproduction("table5.3", tmp_path, {"quick": True})
+    rows = [r for r in rep.rows if r["controller"] in CONTROLLERS]
+    for noise in ("none", "20 dB SNR"):
+        got = {(r["structure"], r["controller"]) for r in rows if r["sensor_noise"] == noise}
+        assert got == {(s, c) for s in PRESETS for c in CONTROLLERS}
+    for r in rep.rows:
+        assert {"structure", "controller", "thesis", "ours", "unit", "sem"} <= set(r)
+        assert math.isfinite(r["ours"]) and math.isfinite(r["sem"])
+    assert all(p.is_file() for p in rep.figures)
+
+
+def test_calibration_gives_the_thesis_uncontrolled_sum():
+    from vco_cosim.reproduce.chapter5 import (
+        THESIS_53,
+        calibrate,
+        config,
+        controllers,
+        filtered_variance,
+    )  # fmt: skip
+    from vco_cosim.tuning.linear_rig import LinearRig
+
+    scale, rms_c = calibrate("S1", 60.0, THESIS_53["S1"][0])
+    lin = LinearRig.from_config(config("S1", 60.0))
+    assert 60.0 * scale**2 * filtered_variance(lin, None) == pytest.approx(4762.1, rel=1e-9)
+    assert rms_c**2 < filtered_variance(lin, None)  # the LQR damps the band-limited response
+    del controllers
+
+
+@pytest.mark.slow
+def test_adaptive_beats_conventional_on_s1_and_s5():
+    """6 trials x 60 s: VCO-LQR-A below VCO-LQR-C by more than the paired standard error
+    (measured with 10 trials: S1 -2.4 ± 0.7 %, S5 -3.4 ± 0.2 %; the thesis: -21 %, -16 %)."""
+    from vco_cosim.reproduce.chapter5 import run_table
+
+    rows, _ = run_table({"structures": ["S1", "S5"], "trials": 6, "workers": 2}, None)
+    for r in rows:
+        if r["controller"] == "A/C - 1 (paired)":
+            assert r["ours"] < -r["sem"], r

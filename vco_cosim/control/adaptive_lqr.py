@@ -1,0 +1,332 @@
+"""VCO-LQR-A: the VCO-based LQR with online SPSA self-tuning of its gain (thesis chapter 5).
+
+Initial controller (5.1)-(5.4): K_initial from Q_initial = diag{1, 1, 1.2, 1},
+R_initial = 1e-4, and the Kalman filter on (2.8) of the ``lqr`` kind. Online tuning
+(section 5.3.2, Fig. 5.1): K_{k,i} = (1 + θ_{k,i}) K_initial,i (5.8); iteration k applies
+θ_k + c Δ_k for m samples, then θ_k - c Δ_k for m samples, measuring
+L̂ = (1/fs) Σ_{j=1}^{m} y(j)² (5.7) over each, and NLSPSA (5.5)-(5.6) with the constant
+gains of Table 5.1 (a = 1e-3, c = 0.06, d = 0.05, θ ∈ [-0.7, 0.7], θ_0 = 0) updates θ.
+The m samples of an evaluation are the steps whose command is computed with its gain.
+
+Observer and gain are separate, so K can change at any sample. The observer is the
+continuous Kalman predictor of the ``lqr`` design,
+``x̂' = A_o x̂ + B_u u + L y`` (A_o = A - L Cy, B_u = B2 - L Du), integrated by the trapezoidal
+rule (the Tustin discretisation of the ``lqr`` kind) with the applied command u = K x̂:
+
+    (I - T/2 (A_o + B_u K_k)) x̂_k = s_{k-1} + T/2 L y_k,      u_k = K_k x̂_k,
+    s_k = (I + T/2 A_o) x̂_k + T/2 (L y_k + B_u u_k).
+
+For a fixed K this is exactly the Tustin realisation of the ``lqr`` compensator (state s),
+so with θ ≡ 0 the block reproduces the ``lqr`` controller's commands; for each K the block
+also exposes its current linear realisation (:meth:`AdaptiveLQRController.linear_matrices`)
+for interval-wise fast loops that carry the state s.
+
+Stability guard (beyond the thesis, Remark 5.3; ``guard=True``): an update θ_{k+1} whose
+sampled closed loop with the design plant (2.8), the observer and the updated gain has a
+pole on or outside the unit circle (:func:`design_loop_radius`) is rejected (θ stays) and
+recorded in the history (``guard_rejected``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import scipy.signal as ss
+
+from vco_cosim.control.design import (
+    register,
+    reject_unknown,
+    require_nyquist,
+    take_band,
+    take_float,
+    take_floats,
+)
+from vco_cosim.control.kalman import DEFAULT_NOISE_RATIO, kalman_gain
+from vco_cosim.control.lqr import closed_loop_design_poles, lqg_compensator, lqr_gain
+from vco_cosim.errors import DesignError, SimulationError
+from vco_cosim.tuning.gains import TABLE_5_1
+from vco_cosim.tuning.spsa import NLSPSA
+from vco_cosim.vco.model import DesignPlant, design_plant
+from vco_cosim.vco.params import ActuatorParams, VCOParams
+
+#: Q_initial, R_initial of section 5.2
+Q_INITIAL = (1.0, 1.0, 1.2, 1.0)
+R_INITIAL = 1.0e-4
+
+
+@dataclass(frozen=True)
+class OnlineTuning:
+    """Table 5.1: constant-gain NLSPSA settings, and the stability guard switch."""
+
+    a: float = TABLE_5_1.a
+    c: float = TABLE_5_1.c
+    d: float = TABLE_5_1.d
+    m: int = TABLE_5_1.m
+    lower: float = TABLE_5_1.lower
+    upper: float = TABLE_5_1.upper
+    theta0: tuple[float, ...] = TABLE_5_1.theta0
+    seed: int = 0
+    guard: bool = False
+    enabled: bool = True  # False: θ stays at θ0 (a fixed gain (1 + θ0) K_initial)
+
+
+def design_loop_radius(plant: DesignPlant, K: np.ndarray, L: np.ndarray, Ts: float) -> float:
+    """Spectral radius of the sampled closed loop of the design plant (2.8), the observer
+    and the gain K, with the plant sampled by the compensator's own (Tustin) map.
+
+    The Tustin-sampled loop is the bilinear image of the continuous design loop, so its
+    poles are z = (1 + s Ts/2) / (1 - s Ts/2) of ``closed_loop_design_poles``. (The ZOH
+    plant with the physical one-sample feedthrough delay is no test here: the Tustin
+    compensator cancels the VCO feedthrough Du within the sample, and that pairing has
+    a radius of 1.0001 already at θ = 0.)
+    """
+    s_poles = closed_loop_design_poles(plant, np.asarray(K).reshape(1, -1), L)
+    z = (1.0 + 0.5 * Ts * s_poles) / (1.0 - 0.5 * Ts * s_poles)
+    return float(np.max(np.abs(z)))
+
+
+class _GuardedNLSPSA(NLSPSA):
+    """NLSPSA whose update is rejected when ``accept(θ_{k+1})`` is False."""
+
+    def __init__(self, *args: Any, accept: Any = None, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.accept = accept
+        self.guard_rejections: list[int] = []
+
+    def _update(self, gradient: np.ndarray, a_k: float) -> tuple[np.ndarray, bool]:
+        step, rejected = super()._update(gradient, a_k)
+        if rejected or self.accept is None:
+            return step, rejected
+        candidate = np.clip(self._theta - step, self.lower, self.upper)
+        if self.accept(candidate):
+            return step, False
+        self.guard_rejections.append(self._k)
+        return np.zeros_like(step), True
+
+
+def _no_loss(theta: np.ndarray, seed: int) -> float:
+    raise SimulationError("the online SPSA is driven by ask/tell from the running loop")
+
+
+class AdaptiveLQRController:
+    """VCO-LQR-A as a controller block: ``sample_time``, ``reset()``, ``step(y) -> u``.
+
+    After a run, :attr:`history` (one row per SPSA iteration) and :attr:`evaluations`
+    (one row per m-sample evaluation of (5.7)) are DataFrames.
+    """
+
+    kind = "adaptive-lqr"
+
+    def __init__(
+        self,
+        plant: DesignPlant,
+        K_initial: np.ndarray,
+        L: np.ndarray,
+        sample_time: float,
+        tuning: OnlineTuning | None = None,
+        meta: dict[str, Any] | None = None,
+    ) -> None:
+        self.plant = plant
+        self.K_initial = np.asarray(K_initial, dtype=float).reshape(1, -1)
+        self.L = np.asarray(L, dtype=float).reshape(-1, 1)
+        self.sample_time = float(sample_time)
+        self.tuning = tuning or OnlineTuning()
+        if self.tuning.m < 1:
+            raise DesignError(f"m must be >= 1, got {self.tuning.m}")
+        self.meta = dict(meta or {})
+        self._obs_a = plant.A - self.L @ plant.Cy
+        self._obs_bu = plant.B2 - self.L * plant.Du
+        self.reset()
+
+    # --- gains -------------------------------------------------------------------------
+
+    def gain(self, theta: np.ndarray) -> np.ndarray:
+        """K = (1 + θ) K_initial, componentwise (5.8)."""
+        return (1.0 + np.asarray(theta, dtype=float).reshape(1, -1)) * self.K_initial
+
+    def linear_matrices(self, theta: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """Tustin realisation (A, B, C, D) of the compensator for gain K(θ), state s."""
+        k = self.gain(self._theta_applied if theta is None else theta)
+        comp = lqg_compensator(self.plant, k, self.L)
+        ad, bd, cd, dd, _ = ss.cont2discrete(
+            (comp.A, comp.B, comp.C, comp.D), self.sample_time, "bilinear"
+        )
+        return ad, bd, cd, dd
+
+    def is_design_stable(self, theta: np.ndarray) -> bool:
+        """The stability guard's test for θ (Remark 5.3, see the module docstring)."""
+        return design_loop_radius(self.plant, self.gain(theta), self.L, self.sample_time) < 1.0
+
+    def _set_gain(self, theta: np.ndarray) -> None:
+        self._theta_applied = np.asarray(theta, dtype=float).copy()
+        k = self.gain(theta)
+        h = 0.5 * self.sample_time
+        n = self._obs_a.shape[0]
+        self._k = k[0].copy()
+        self._m_inv = np.linalg.inv(np.eye(n) - h * (self._obs_a + self._obs_bu @ k))
+        self._version += 1
+
+    # --- the block ---------------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Zero the observer, restart the online SPSA at θ0, clear the records."""
+        t = self.tuning
+        accept = self.is_design_stable if t.guard else None
+        self.optimizer = _GuardedNLSPSA(
+            _no_loss, np.array(t.theta0, dtype=float), t.a, t.c, d=t.d, lower=t.lower,
+            upper=t.upper, seed=t.seed, accept=accept, on_nonfinite="reject",
+        )  # fmt: skip
+        self._s = np.zeros(self._obs_a.shape[0])
+        self._version = 0
+        self._sample = 0
+        self._acc = 0.0
+        self._values: list[float] = []
+        self._eval_rows: list[dict[str, Any]] = []
+        self._proposal = self.optimizer.ask() if t.enabled else None
+        self._side = 0
+        self._set_gain(self._point())
+
+    def _point(self) -> np.ndarray:
+        if self._proposal is None:
+            return np.array(self.tuning.theta0, dtype=float)
+        return np.asarray(self._proposal.points[self._side], dtype=float)
+
+    @property
+    def state(self) -> np.ndarray:
+        return self._s.copy()
+
+    @state.setter
+    def state(self, value: np.ndarray) -> None:
+        self._s = np.asarray(value, dtype=float).copy()
+
+    @property
+    def samples_to_switch(self) -> int:
+        """Steps left until the gain changes (end of the current evaluation interval)."""
+        return self.tuning.m - (self._sample % self.tuning.m)
+
+    def step(self, y: float) -> float:
+        """Observer update with y_k, u_k = K x̂_k; closes an evaluation every m samples."""
+        if not math.isfinite(y):
+            raise SimulationError(f"controller input y is not finite ({y!r})")
+        h = 0.5 * self.sample_time
+        x_hat = self._m_inv @ (self._s + h * self.L[:, 0] * y)
+        u = float(self._k @ x_hat)
+        self._s = x_hat + h * (self._obs_a @ x_hat + self.L[:, 0] * y + self._obs_bu[:, 0] * u)
+        self._acc += y * y
+        self._sample += 1
+        if self._sample % self.tuning.m == 0:
+            self._close_evaluation()
+        return u
+
+    def advance(self, y: np.ndarray, s_end: np.ndarray) -> None:
+        """For interval-wise fast loops: the measured y of the next steps (at most
+        ``samples_to_switch``, run with :meth:`linear_matrices`) and the state s after them.
+        Closes the evaluation when the interval is complete, as ``step`` would."""
+        y = np.asarray(y, dtype=float)
+        if not 0 < y.size <= self.samples_to_switch:
+            raise SimulationError(
+                f"advance takes 1..{self.samples_to_switch} samples, got {y.size}"
+            )
+        self._acc += float(np.dot(y, y))
+        self._sample += y.size
+        self._s = np.asarray(s_end, dtype=float).copy()
+        if self._sample % self.tuning.m == 0:
+            self._close_evaluation()
+
+    def _close_evaluation(self) -> None:
+        value = self._acc * self.sample_time  # (5.7): (1/fs) Σ y²
+        m = self.tuning.m
+        self._eval_rows.append({
+            "evaluation": len(self._eval_rows), "iteration": self.optimizer.k,
+            "side": "plus" if self._side == 0 else "minus",
+            "t_start": (self._sample - m) * self.sample_time,
+            "t_end": self._sample * self.sample_time, "L": value,
+            **{f"theta_{i + 1}": v for i, v in enumerate(self._theta_applied)},
+        })  # fmt: skip
+        self._acc = 0.0
+        if self._proposal is None:
+            return
+        self._values.append(value)
+        if self._side == 0:
+            self._side = 1
+        else:
+            self.optimizer.tell(self._values)
+            self._values, self._side = [], 0
+            self._proposal = self.optimizer.ask()
+        self._set_gain(self._point())
+
+    # --- records -----------------------------------------------------------------------
+
+    @property
+    def theta(self) -> np.ndarray:
+        """The current iterate θ_k."""
+        return self.optimizer.theta
+
+    @property
+    def history(self) -> pd.DataFrame:
+        """One row per completed SPSA iteration: θ_k, Δ_k, L̂±, θ_{k+1}, rejections."""
+        frame = self.optimizer.history.to_dataframe()
+        guard = set(self.optimizer.guard_rejections)
+        frame["guard_rejected"] = frame["k"].isin(guard)
+        frame.insert(1, "t_end", (frame["k"] + 1) * 2 * self.tuning.m * self.sample_time)
+        return frame
+
+    @property
+    def evaluations(self) -> pd.DataFrame:
+        """One row per m-sample evaluation: iteration, side, time span, L̂ (5.7), θ applied."""
+        return pd.DataFrame(self._eval_rows)
+
+
+def build_adaptive(
+    q: list[float],
+    r: float,
+    noise_ratio: float,
+    sample_time: float,
+    actuator: ActuatorParams,
+    vco: VCOParams,
+    tuning: OnlineTuning,
+    meta: dict[str, Any] | None = None,
+) -> AdaptiveLQRController:
+    """K_initial (5.3)-(5.4) + the Kalman filter on (2.8), wrapped as VCO-LQR-A."""
+    plant = design_plant(actuator, vco)
+    lqr = lqr_gain(plant, np.array(q), r)
+    kf = kalman_gain(plant, noise_ratio)
+    info = {"K_initial": lqr.K[0].tolist(), "L": kf.L[:, 0].tolist(), **(meta or {})}
+    return AdaptiveLQRController(plant, lqr.K, kf.L, sample_time, tuning, info)
+
+
+def _take_int(params: dict[str, Any], key: str, default: int) -> int:
+    value = params.pop(key, default)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise DesignError(f"parameter {key!r} must be an integer, got {value!r}")
+    return int(value)
+
+
+@register("adaptive-lqr")
+def design_adaptive_lqr(
+    params: dict[str, Any], sample_time: float, actuator: ActuatorParams, vco: VCOParams
+) -> AdaptiveLQRController:
+    """VCO-LQR-A. params: Q (default Q_initial), R (1e-4), noise_ratio, band_hz, and the
+    online tuning a, c, d, m, lower, upper, theta0 (Table 5.1), seed, guard (bool)."""
+    p = dict(params)
+    q = take_floats(p, "Q", 4, list(Q_INITIAL))
+    r = take_float(p, "R", R_INITIAL)
+    ratio = take_float(p, "noise_ratio", DEFAULT_NOISE_RATIO)
+    band = take_band(p)
+    t = OnlineTuning()
+    tuning = OnlineTuning(
+        a=take_float(p, "a", t.a), c=take_float(p, "c", t.c), d=take_float(p, "d", t.d),
+        m=_take_int(p, "m", t.m), lower=float(p.pop("lower", t.lower)),
+        upper=float(p.pop("upper", t.upper)),
+        theta0=tuple(float(v) for v in p.pop("theta0", t.theta0)),
+        seed=_take_int(p, "seed", t.seed), guard=bool(p.pop("guard", False)),
+    )  # fmt: skip
+    reject_unknown(p, "adaptive-lqr")
+    require_nyquist(sample_time, band)
+    meta = {"method": "VCO-LQR-A (5.1)-(5.8), NLSPSA (5.5)-(5.6)", "Q": q, "R": r,
+            "noise_ratio": ratio, "band_hz": list(band), "tuning": tuning.__dict__}  # fmt: skip
+    return build_adaptive(q, r, ratio, sample_time, actuator, vco, tuning, meta)

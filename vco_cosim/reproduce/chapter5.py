@@ -1,0 +1,362 @@
+"""Chapter 5 reproduction: Table 5.3, VCO-LQR-C against the adaptive VCO-LQR-A on S1-S5.
+
+Setting (section 5.4.1; what the thesis leaves open is chosen and stated here):
+
+- structures: presets s1 (SDOF), s2 (SDOF, k 1.0e6 -> 1.3e6 N/m over 0-60 s), s3 (2-DOF,
+  masses 1.0 kg +-30 %, period 40 s), s4 (plate Structure#1), s5 (plate Structure#4), each
+  with the proof-mass actuator; 20 kHz; run length 60 s in the full run (S2's preset ramp
+  0-60 s; 1.5 periods of S3's 40-s mass variation);
+- disturbance: "random noise" of unstated spectrum and level. White Gaussian noise
+  low-passed at 1 kHz (4th-order Butterworth, the controlled band's upper edge), one record
+  per trial shared by the three controllers, scaled per structure so that the expected
+  uncontrolled sum equals the thesis's "W/o control" value (exact stationary variance of
+  the linearised rig; S2 and S3 at t = 0). With unfiltered 20 kHz white noise the
+  broadband direct-feedthrough floor dominates: VCO-LQR-C / uncontrolled on S1 is 0.42
+  (thesis 0.146; 1 kHz band: 0.15);
+- controllers: ``none``; VCO-LQR-C = ``lqr`` with Q_initial = diag{1, 1, 1.2, 1},
+  R_initial = 1e-4; VCO-LQR-A = ``adaptive-lqr`` with Table 5.1 (the SPSA Δ stream seeded
+  by the trial);
+- figure of merit: the sum over the run of L̂ (5.7) = (1/fs) Σ y² of the acceleration,
+  mean and standard error over the trials; with sensor noise (20 dB SNR: noise RMS = 0.1 x
+  the acceleration RMS under VCO-LQR-C) the controllers see the noisy signal and the sum is
+  taken of the true acceleration (the noise adds the same to every controller).
+
+Runs: the linear-rig fast path for the LTI structures (S1, S4, S5), the master's compiled
+FMU loop for S2 and S3 (interval by interval for VCO-LQR-A), both proven equal to the
+FMU co-simulation in tests/tuning/test_adaptive.py.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import scipy.signal as sg
+
+from vco_cosim.reproduce import Reproduction, reproduction
+
+THESIS_53 = {
+    "S1": (4.7621e3, 6.9335e2, 5.4449e2),
+    "S2": (5.0806e3, 7.3108e2, 5.8717e2),
+    "S3": (4.7344e3, 9.0758e2, 7.5197e2),
+    "S4": (1.9502e3, 1.0418e3, 9.6920e2),
+    "S5": (1.7863e3, 4.8124e2, 4.0369e2),
+}
+PRESETS = {"S1": "s1", "S2": "s2", "S3": "s3", "S4": "s4", "S5": "s5"}
+LTI = {"S1", "S4", "S5"}
+CONTROLLERS = ("none", "VCO-LQR-C", "VCO-LQR-A")
+FS = 20_000.0
+H = 1.0 / FS
+WARMUP = 4000  # filter samples dropped before the record
+
+
+def config(label: str, duration: float) -> Any:
+    from vco_cosim.cosim.config import RigConfig
+
+    return RigConfig.from_dict(
+        {
+            "simulation": {"step": H, "duration": duration, "seed": 1},
+            "structure": {"preset": PRESETS[label]},
+            "actuator": {"preset": "proof-mass"},
+            "disturbance": {"kind": "white-noise", "variance": 1.0, "interpolation": "hold"},
+        },
+        source=f"{label} (Table 5.3)",
+    )
+
+
+def band_limited(n: int, seed: int, fc: float = 1000.0) -> np.ndarray:
+    """Unit white Gaussian noise through a 4th-order Butterworth low-pass at fc (n + 1)."""
+    b, a = sg.butter(4, fc, fs=FS)
+    w = np.random.default_rng([int(seed), 5, 3]).standard_normal(n + 1 + WARMUP)
+    return sg.lfilter(b, a, w)[WARMUP:]
+
+
+# --------------------------------------------------------------------------- one case
+
+
+class _Case:
+    """The rig of one structure, opened once per process (linear model or FMU rig)."""
+
+    _cache: dict[tuple[str, float], _Case] = {}
+
+    def __init__(self, label: str, duration: float) -> None:
+        self.label, self.duration = label, duration
+        self.cfg = config(label, duration)
+        self.lin = self.rig = None
+        if label in LTI:
+            from vco_cosim.tuning.linear_rig import LinearRig
+
+            self.lin = LinearRig.from_config(self.cfg)
+        else:
+            from vco_cosim.cosim.rig import build_rig
+
+            self.rig = build_rig(self.cfg)
+
+    @classmethod
+    def get(cls, label: str, duration: float) -> _Case:
+        key = (label, duration)
+        if key not in cls._cache:
+            cls._cache[key] = _Case(label, duration)
+        return cls._cache[key]
+
+    def run(self, ctrl: Any, dist: np.ndarray, seed: int, noise_std: float) -> pd.DataFrame:
+        """One run: the master's columns (acceleration = measured, _true = without noise)."""
+        from vco_cosim.tuning.adaptive import run_adaptive_fmu, run_adaptive_linear
+        from vco_cosim.tuning.linear_rig import simulate_linear
+
+        adaptive = getattr(ctrl, "kind", "") == "adaptive-lqr"
+        if self.lin is not None:
+            if adaptive:
+                return run_adaptive_linear(self.lin, ctrl, seed=seed, noise_std=noise_std,
+                                           disturbance=dist)  # fmt: skip
+            return pd.DataFrame(simulate_linear(self.lin, ctrl, seed=seed, noise_std=noise_std,
+                                                dist=dist))  # fmt: skip
+        if adaptive:
+            return run_adaptive_fmu(self.rig, ctrl, self.duration, seed=seed,
+                                    noise_std=noise_std, disturbance=dist)  # fmt: skip
+        from vco_cosim.cosim.master import simulate
+
+        res = simulate(self.rig, ctrl, self.duration, H, dist, seed=seed, noise_std=noise_std)
+        return res.data
+
+
+def controllers(seed: int, a: float | None = None) -> dict[str, Any]:
+    import vco_cosim.control.adaptive_lqr  # noqa: F401  (registers "adaptive-lqr")
+    from vco_cosim.control.design import design_controller
+
+    params: dict[str, Any] = {"seed": int(seed)}
+    if a is not None:
+        params["a"] = float(a)
+    return {
+        "none": None,
+        "VCO-LQR-C": design_controller("lqr", {"Q": [1.0, 1.0, 1.2, 1.0], "R": 1e-4}, H),
+        "VCO-LQR-A": design_controller("adaptive-lqr", params, H),
+    }
+
+
+def _sum_l(y: np.ndarray) -> float:
+    y = np.asarray(y, dtype=float)
+    return float(np.dot(y, y) / FS) if np.all(np.isfinite(y)) else math.inf
+
+
+def filtered_variance(lin: Any, controller: Any, fc: float = 1000.0) -> float:
+    """Stationary E[a²] of a linear rig (held disturbance) driven by the band-limited noise
+    of :func:`band_limited` (the filter's states appended to the loop; exact)."""
+    from vco_cosim.tuning.exact_loss import stationary_output_variance
+
+    a, b, c, _ = lin.model.close(controller)
+    af, bf, cf, df = sg.tf2ss(*sg.butter(4, fc, fs=FS))
+    nz, nf = a.shape[0], af.shape[0]
+    a_aug = np.block([[a, b[:, :1] @ cf], [np.zeros((nf, nz)), af]])
+    b_aug = np.vstack([b[:, :1] @ df, bf])
+    c_aug = np.hstack([c[2:3], np.zeros((1, nf))])  # a_k has no feedthrough from d_k
+    return float(stationary_output_variance(a_aug, b_aug, c_aug, np.zeros((1, 1)))[0])
+
+
+def calibrate(label: str, duration: float, thesis_open: float) -> tuple[float, float]:
+    """(disturbance scale, RMS acceleration under VCO-LQR-C per unit scale) of a structure:
+    the expected uncontrolled sum over the run equals the thesis's, from the exact stationary
+    variance of the rig linearised at t = 0 (S2, S3: their models at t = 0)."""
+    from vco_cosim.tuning.linear_rig import LinearRig
+
+    lin = LinearRig.from_config(config(label, duration))
+    var_open = filtered_variance(lin, None)
+    var_c = filtered_variance(lin, controllers(0)["VCO-LQR-C"])
+    return math.sqrt(thesis_open / (duration * var_open)), math.sqrt(var_c)
+
+
+def run_trial(job: tuple) -> dict[str, Any]:
+    """All controllers on one structure for one trial (one disturbance record)."""
+    label, duration, trial, scale, noise_std, a = job
+    from vco_cosim.tuning.linear_rig import limit_blas_threads
+
+    limit_blas_threads(1)
+    case = _Case.get(label, duration)
+    n = int(round(duration / H))
+    dist = scale * band_limited(n, trial)
+    out: dict[str, Any] = {"structure": label, "trial": trial, "L": {}, "sum": {}, "theta": None}
+    for name, ctrl in controllers(trial, a).items():
+        data = case.run(ctrl, dist, trial, noise_std)
+        y = data["acceleration_true"].to_numpy()
+        out["sum"][name] = _sum_l(y)
+        out["L"][name] = (np.reshape(y[: (y.size // 1000) * 1000], (-1, 1000)) ** 2).sum(1) / FS
+        if name == "VCO-LQR-A":
+            out["theta"] = ctrl.theta.tolist()
+            out["guard"] = int(ctrl.history["rejected"].sum())
+    return out
+
+
+# --------------------------------------------------------------------------- the table
+
+
+def sizes(options: dict[str, Any]) -> dict[str, Any]:
+    if options.get("quick"):  # one process: spawning workers costs more than the run
+        return {"trials": 2, "duration": 1.0, "workers": int(options.get("workers", 1))}
+    workers = int(options.get("workers", min(2, os.cpu_count() or 1)))
+    trials, duration = int(options.get("trials", 10)), float(options.get("duration", 60.0))
+    return {"trials": trials, "duration": duration, "workers": workers}
+
+
+def run_table(options: dict[str, Any], snr_db: float | None) -> tuple[list[dict], dict]:
+    """Trials of every structure; rows of Table 5.3 and the per-interval L̂ traces."""
+    size = sizes(options)
+    if snr_db is not None and not options.get("quick"):
+        size["trials"] = int(options.get("noise_trials", 10))
+    labels = list(options.get("structures", PRESETS))
+    jobs = []
+    for label in labels:
+        scale, rms_c = calibrate(label, size["duration"], THESIS_53[label][0])
+        std = 0.0 if snr_db is None else scale * rms_c * 10.0 ** (-snr_db / 20.0)
+        jobs += [(label, size["duration"], t, scale, std, options.get("a"))
+                 for t in range(size["trials"])]  # fmt: skip
+    results = _map(jobs, size["workers"])
+    return _rows(results, labels, snr_db), _traces(results, labels)
+
+
+def _map(jobs: list[tuple], workers: int) -> list[dict]:
+    if workers <= 1:
+        return [run_trial(j) for j in jobs]
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    old = os.environ.get("OPENBLAS_NUM_THREADS")
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    try:
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
+            return list(ex.map(run_trial, jobs))
+    finally:
+        if old is None:
+            os.environ.pop("OPENBLAS_NUM_THREADS", None)
+        else:
+            os.environ["OPENBLAS_NUM_THREADS"] = old
+
+
+def _rows(results: list[dict], labels: list[str], snr_db: float | None) -> list[dict]:
+    rows = []
+    noise = "none" if snr_db is None else f"{snr_db:g} dB SNR"
+    for label in labels:
+        res = [r for r in results if r["structure"] == label]
+        for i, name in enumerate(CONTROLLERS):
+            sums = np.array([r["sum"][name] for r in res])
+            thesis = THESIS_53[label][i] if snr_db is None else None
+            rows.append({"structure": label, "controller": name, "sensor_noise": noise,
+                         "trials": len(res), "thesis": thesis, "ours": float(np.mean(sums)),
+                         "sem": _sem(sums), "unit": "(m/s^2)^2 s"})  # fmt: skip
+        diff = np.array([r["sum"]["VCO-LQR-A"] / r["sum"]["VCO-LQR-C"] - 1.0 for r in res])
+        thesis_ratio = THESIS_53[label][2] / THESIS_53[label][1] - 1.0
+        rows.append({"structure": label, "controller": "A/C - 1 (paired)", "sensor_noise": noise,
+                     "trials": len(res), "thesis": thesis_ratio if snr_db is None else None,
+                     "ours": float(np.mean(diff)), "sem": _sem(diff), "unit": "-"})  # fmt: skip
+    return rows
+
+
+def _sem(x: np.ndarray) -> float:
+    return float(np.std(x, ddof=1) / math.sqrt(x.size)) if x.size > 1 else math.nan
+
+
+def _traces(results: list[dict], labels: list[str]) -> dict:
+    out = {}
+    for label in labels:
+        res = [r for r in results if r["structure"] == label]
+        out[label] = {c: np.mean([r["L"][c] for r in res], axis=0) for c in CONTROLLERS}
+        out[label]["theta"] = np.mean([r["theta"] for r in res], axis=0)
+    return out
+
+
+def plot_traces(traces: dict, path: Path) -> Path:
+    """Figs. 5.3-5.7: L̂ (5.7) per 1000-sample interval against time, mean over trials."""
+    from matplotlib.figure import Figure
+
+    from vco_cosim.tuning.rco import save_png
+
+    fig = Figure(figsize=(12, 6.5))
+    axes = fig.subplots(2, 3).ravel()
+    colors = {"none": "tab:blue", "VCO-LQR-C": "tab:red", "VCO-LQR-A": "tab:green"}
+    for ax, (label, tr) in zip(axes, traces.items(), strict=False):
+        for c in CONTROLLERS:
+            t = (np.arange(tr[c].size) + 1) * 1000 / FS
+            ax.plot(t, tr[c], color=colors[c], lw=0.8, label=c)
+        ax.set_title(label)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("L̂ (5.7) [(m/s^2)^2 s]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    for ax in axes[len(traces) :]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    return save_png(fig, path)
+
+
+@reproduction("table5.3", "Sum of the performance index (5.7): VCO-LQR-C vs VCO-LQR-A on S1-S5")
+def table_5_3(out_dir: Path, options: dict[str, Any]) -> Reproduction:
+    t0 = time.perf_counter()
+    rows, traces = run_table(options, None)
+    figs = [plot_traces(traces, out_dir / "fig5_3to7_index.png")]
+    rows_n, traces_n = run_table(options, 20.0)
+    figs.append(plot_traces(traces_n, out_dir / "fig5_sensor_noise_index.png"))
+    size = sizes(options)
+    notes = [
+        f"{size['trials']} trials x {size['duration']:g} s per structure (with sensor noise: "
+        f"{options.get('noise_trials', 10) if not options.get('quick') else size['trials']} "
+        "trials); disturbance: white "
+        "noise low-passed at 1 kHz, scaled so that the expected uncontrolled sum equals the "
+        "thesis's (the 'none' rows match it in expectation; S2, S3 by their t = 0 models)",
+        "sum of L̂ = (1/fs) Σ a² over the run (true acceleration); sem = standard error over "
+        "trials; 'A/C - 1 (paired)' = mean of VCO-LQR-A / VCO-LQR-C - 1 per trial",
+        "mean θ at the end (VCO-LQR-A): " + "; ".join(
+            f"{k}: {np.round(v['theta'], 3).tolist()}" for k, v in traces.items()),
+        f"wall time {time.perf_counter() - t0:.0f} s",
+    ]  # fmt: skip
+    return Reproduction("table5.3", "Sum of the performance index", rows + rows_n, figs, notes)
+
+
+# --------------------------------------------------------------------------- beyond: guard
+
+GUARD_CASES = {
+    "Table 5.1": {},
+    "forced large steps (a = 1e6, d = 20, θ in ±30)": {"a": 1e6, "d": 20.0, "lower": -30.0,
+                                                         "upper": 30.0},
+}  # fmt: skip
+
+
+def guard_rows(duration: float, trials: int) -> list[dict[str, Any]]:
+    """VCO-LQR-A with and without the stability guard on S1 (fast linear path)."""
+    import vco_cosim.control.adaptive_lqr  # noqa: F401
+    from vco_cosim.control.design import design_controller
+
+    case = _Case.get("S1", duration)
+    scale, _ = calibrate("S1", duration, THESIS_53["S1"][0] * duration / 60.0)
+    n = int(round(duration / H))
+    rows = []
+    for label, params in GUARD_CASES.items():
+        for guard in (False, True):
+            sums, rejected, diverged = [], 0, 0
+            for t in range(trials):
+                ctrl = design_controller("adaptive-lqr", {**params, "seed": t, "guard": guard}, H)
+                data = case.run(ctrl, scale * band_limited(n, t), t, 0.0)
+                y = data["acceleration_true"].to_numpy()
+                diverged += int(len(y) < n or not np.all(np.isfinite(y)))
+                sums.append(_sum_l(y) if len(y) == n else math.inf)
+                rejected += int(ctrl.history["guard_rejected"].sum())
+            rows.append({"setting": label, "guard": guard, "trials": trials, "thesis": None,
+                         "ours": float(np.mean(sums)), "diverged_runs": diverged,
+                         "guard_rejections": rejected, "unit": "(m/s^2)^2 s"})  # fmt: skip
+    return rows
+
+
+@reproduction("beyond5.3", "Beyond the thesis: stability guard of the adaptive update (Remark 5.3)")
+def beyond_5_3(out_dir: Path, options: dict[str, Any]) -> Reproduction:
+    quick = bool(options.get("quick"))
+    duration, trials = (0.5, 2) if quick else (10.0, 4)
+    rows = guard_rows(duration, trials)
+    notes = [
+        f"S1, {duration:g} s, {trials} trials, band-limited disturbance scaled as in table5.3; "
+        "the guard rejects an update whose Tustin-sampled design loop ((2.8) + observer + gain) "
+        "has a pole on or outside the unit circle",
+    ]
+    return Reproduction("beyond5.3", "Stability guard vs the unguarded update", rows, [], notes)

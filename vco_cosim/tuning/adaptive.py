@@ -1,0 +1,168 @@
+"""Fast runs of the adaptive VCO-LQR-A (chapter 5): the loop is linear between SPSA updates.
+
+Between two gain changes (every m = 1000 samples) the adaptive controller is the linear
+Tustin compensator of its current gain (:meth:`AdaptiveLQRController.linear_matrices`),
+so each m-sample interval runs on a compiled loop and the state carries over:
+
+- :func:`run_adaptive_linear` - a linear time-invariant rig (:mod:`.linear_rig`): the
+  exact sampled-data closed loop of each interval, simulated by the ``dss`` kernel;
+- :func:`run_adaptive_fmu` - any FMU rig (also time-varying, S2/S3): the master's compiled
+  loop (:mod:`vco_cosim.cosim.fastpath`) interval by interval, with the controller's
+  matrices swapped in place between intervals.
+
+Both produce the master's columns for the same seed (same disturbance and sensor noise
+samples) and leave the controller's ``history``/``evaluations`` as ``step`` would; the
+tests prove them equal to :func:`vco_cosim.cosim.master.simulate` with the Python block.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from vco_cosim.errors import SimulationError
+from vco_cosim.tuning.linear_rig import OUTPUTS, LinearRig, dss_run, excitation
+
+COLUMNS = ("acceleration", "control", "acceleration_true", "displacement", "velocity", "force")
+
+
+@dataclass(frozen=True)
+class _Mats:
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+
+def _frame(h: float, dist: np.ndarray, rec: dict[str, np.ndarray], rows: int) -> pd.DataFrame:
+    data = {"time": np.arange(rows) * h, "disturbance": dist[:rows]}
+    data.update({k: rec[k][:rows] for k in COLUMNS})
+    order = ["time", "disturbance", "control", "acceleration", "acceleration_true"]
+    order += ["displacement", "velocity", "force"]
+    return pd.DataFrame(data)[order]
+
+
+def run_adaptive_linear(
+    lin: LinearRig,
+    controller: Any,
+    duration: float | None = None,
+    *,
+    seed: int | None = None,
+    noise_std: float | None = None,
+    disturbance: np.ndarray | None = None,
+) -> pd.DataFrame:
+    """VCO-LQR-A on a linear rig, interval by interval (see the module docstring).
+
+    ``disturbance``: samples d_0..d_n instead of the rig's signal (the noise keeps its seed).
+    """
+    n = lin.n_steps(duration)
+    dist, noise = lin.signals(n, lin.seed if seed is None else seed, noise_std)
+    if disturbance is not None:
+        dist = _checked(disturbance, n)
+    exc = excitation(dist, noise)
+    controller.reset()
+    nr = lin.model.order
+    z = np.zeros(nr + controller.state.size)
+    rec = {k: np.full(n, np.nan) for k in COLUMNS}
+    k = 0
+    while k < n:
+        steps = min(controller.samples_to_switch, n - k)
+        sys = lin.model.close(_Mats(*controller.linear_matrices()))
+        z[nr:] = controller.state
+        y, k_stop = dss_run(sys, z, exc[k : k + steps], lin.divergence_bound, row=2)
+        for i, name in enumerate(OUTPUTS):
+            rec[name][k : k + steps] = y[:, i]
+        if k_stop < steps:
+            return _frame(lin.h, dist, rec, k + k_stop + 1)
+        controller.advance(y[:, 0], z[nr:])
+        k += steps
+    return _frame(lin.h, dist, rec, n)
+
+
+def run_adaptive_fmu(
+    rig: Any,
+    controller: Any,
+    duration: float,
+    *,
+    seed: int | None = None,
+    noise_std: float | None = None,
+    disturbance: np.ndarray | None = None,
+) -> pd.DataFrame:
+    """VCO-LQR-A on an FMU rig with the master's compiled loop, interval by interval."""
+    from vco_cosim.cosim import fastpath
+    from vco_cosim.cosim.signals import disturbance_samples, rng_streams, sensor_noise
+
+    h = float(rig.step)
+    n = int(round(duration / h))
+    d_rng, s_rng = rng_streams(rig.seed if seed is None else seed)
+    dist = disturbance_samples(rig.disturbance, n, h, d_rng, rig.band)
+    std = rig.sensor_noise_std if noise_std is None else float(noise_std)
+    noise = sensor_noise(std, n, s_rng)
+    if disturbance is not None:
+        dist = _checked(disturbance, n)
+    rec = {k: np.full(n, np.nan) for k in ("disturbance", *COLUMNS)}
+    rig.start(0.0)
+    controller.reset()
+    lib = fastpath.load_library()
+    handles = [s.fmi_handles() for s in rig.slaves]
+    if lib is None or any(hd is None for hd in handles):
+        raise SimulationError("run_adaptive_fmu needs FMI CS slaves and the compiled loop")
+    s_c, a_c = _c_slaves(rig, handles, fastpath)
+    state = fastpath.LinearState(*controller.linear_matrices())
+    c_rec = fastpath.record_struct(rec)
+    k = 0
+    while k < n:
+        steps = min(controller.samples_to_switch, n - k)
+        _load(state, controller)
+        status, k_stop, _, _ = fastpath.run_chunk(
+            lib, s_c, a_c, state, dist, noise, h, k, k + steps, rig.divergence_bound,
+            rig.coupling_flags(), c_rec,
+        )  # fmt: skip
+        if status == fastpath.DIVERGED:
+            return _frame(h, dist, rec, k_stop + 1)
+        if status != fastpath.DONE:
+            raise SimulationError(f"FMI error in the compiled loop at step {k_stop}")
+        controller.advance(rec["acceleration"][k : k + steps], state.xi[: controller.state.size])
+        k += steps
+    return _frame(h, dist, rec, n)
+
+
+def _checked(disturbance: np.ndarray, n: int) -> np.ndarray:
+    d = np.ascontiguousarray(disturbance, dtype=float).ravel()
+    if d.size != n + 1 or not np.all(np.isfinite(d)):
+        raise SimulationError(f"disturbance needs {n + 1} finite samples, got {d.size}")
+    return d
+
+
+def _c_slaves(rig: Any, handles: list, fastpath: Any) -> tuple[Any, Any]:
+    sp = rig.structure_ports
+    out_vr = [sp.vr("displacement"), sp.vr("velocity"), sp.vr("acceleration")]
+    in_port = "command_input" if rig.monolithic else "force_input"
+    s_c = fastpath.c_slave(handles[0], out_vr, [sp.vr(in_port), sp.vr("disturbance_input")])
+    if rig.actuator is None:
+        return s_c, None
+    ap = rig.actuator_ports
+    a_in = [ap.vr("command_input"), ap.vr("host_displacement"), ap.vr("host_velocity")]
+    return s_c, fastpath.c_slave(handles[1], [ap.vr("force_output")], a_in)
+
+
+def _load(state: Any, controller: Any) -> None:
+    """Copy the controller's current matrices and state into the C loop's arrays."""
+    a, b, c, d = controller.linear_matrices()
+    n = a.shape[0]
+    np.copyto(state.A, a.reshape(n, n))
+    np.copyto(state.B, b.reshape(n))
+    np.copyto(state.C, c.reshape(n))
+    state.D = float(d[0, 0])
+    state.c.D = state.D
+    state.xi[:n] = controller.state
+
+
+def interval_sums(y: np.ndarray, fs: float, m: int = 1000) -> np.ndarray:
+    """L̂ (5.7) of each complete m-sample interval of y."""
+    y = np.asarray(y, dtype=float)
+    k = (y.size // m) * m
+    return (y[:k].reshape(-1, m) ** 2).sum(axis=1) / fs
