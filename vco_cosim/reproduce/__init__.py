@@ -18,7 +18,7 @@ from typing import Any
 from vco_cosim.errors import ConfigError
 
 #: Modules that register reproductions, imported on first use.
-REPRODUCTION_MODULES: tuple[str, ...] = ("chapter2", "chapter4", "chapter5")
+REPRODUCTION_MODULES: tuple[str, ...] = ("chapter2", "chapter3", "chapter4", "chapter5")
 
 
 @dataclass
