@@ -40,13 +40,7 @@ DEFAULT_COMMAND = "demo"
 def _load_commands() -> dict[str, object]:
     commands = {}
     for module_name in COMMAND_MODULES:
-        qualified = f"vco_cosim.commands.{module_name}"
-        try:
-            module = importlib.import_module(qualified)
-        except ModuleNotFoundError as exc:
-            if exc.name != qualified:
-                raise
-            continue  # a command still being written; the CLI stays usable
+        module = importlib.import_module(f"vco_cosim.commands.{module_name}")
         commands[module.NAME] = module
     return commands
 
