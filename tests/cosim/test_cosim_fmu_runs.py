@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from cosim_helpers import damping_controller, max_rel_error, replay
 
+from vco_cosim import ckernel
 from vco_cosim.cosim import fastpath
 from vco_cosim.cosim.config import RigConfig
 from vco_cosim.cosim.master import simulate
@@ -137,7 +138,7 @@ def test_diverging_loop_stops_within_10ms_and_keeps_record(fmus) -> None:
 
 def test_without_gcc_the_python_loop_runs_with_a_warning(fmus, tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("VCO_COSIM_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setattr(fastpath.shutil, "which", lambda name: None)
+    monkeypatch.setattr(ckernel.shutil, "which", lambda name: None)
     fastpath.load_library.cache_clear()
     try:
         cfg = lqr_config(duration=0.01)

@@ -16,7 +16,6 @@ gives the same figures locally or on a cluster, up to ``wall_time_s`` and
 from __future__ import annotations
 
 import json
-import math
 import multiprocessing
 import os
 import sys
@@ -33,6 +32,7 @@ import pandas as pd
 
 from vco_cosim.campaign.sweep import Sweep, apply_overrides, run_id
 from vco_cosim.errors import ConfigError, VcoCosimError
+from vco_cosim.jsonutil import json_safe
 
 SCHEDULER_TIMEOUT_S = 5.0
 TIMING_COLUMNS = ("wall_time_s", "real_time_factor")
@@ -67,18 +67,6 @@ class CampaignStats:
 # --- one run (executed in a worker: a top-level, picklable function) ----------------------
 
 
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
-
-
 def summary_figures(summary: dict[str, Any]) -> dict[str, Any]:
     """The scalar figures of a run's summary plus the statistics of its index L."""
     row = {k: summary[k] for k in _SCALARS if k in summary}
@@ -107,10 +95,10 @@ def execute_run(
         row.update(status="error", error=f"{kind}{exc}".strip())
         if not isinstance(exc, VcoCosimError):
             row["traceback"] = traceback.format_exc(limit=8)
-        return _json_safe(row)
+        return json_safe(row)
     row.update(status="ok" if summary.get("stable", True) else "unstable", error="")
     row.update(summary_figures(summary))
-    return _json_safe(row)
+    return json_safe(row)
 
 
 # --- output folder -------------------------------------------------------------------------
@@ -151,7 +139,7 @@ def prepare_folder(sweep: Sweep, out: Path) -> Path:
                 f"{out}: holds a campaign on a different base configuration "
                 f"({old.get('base_file')}); choose another --out"
             )
-    _write_json_atomic(manifest, _json_safe(doc))
+    _write_json_atomic(manifest, json_safe(doc))
     return runs
 
 

@@ -12,17 +12,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import shutil
 import sys
 import tempfile
 from pathlib import Path
-from typing import Any
 
 from vco_cosim.cosim.config import load_config
 from vco_cosim.cosim.master import SimulationResult
 from vco_cosim.cosim.runner import run_config
+from vco_cosim.jsonutil import json_safe
 
 NAME = "run"
 HELP = "run one rig configuration (TOML) and write time series, summary and plots"
@@ -55,25 +54,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     progress.add_argument("--no-progress", dest="progress", action="store_false")
 
 
-def _json_safe(value: Any) -> Any:
-    """Replace NaN/inf (not valid JSON) by None, recursively."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    if hasattr(value, "item") and callable(value.item):
-        return _json_safe(value.item())
-    return value
-
-
 def summary_document(result: SimulationResult, config_path: Path, raw: dict) -> dict:
     """summary.json content: the run's figures plus the configuration echo."""
     doc = result.summary()
     doc["config_file"] = str(config_path)
     doc["config"] = raw
-    return _json_safe(doc)
+    return json_safe(doc)
 
 
 def write_plots(result: SimulationResult, folder: Path) -> None:

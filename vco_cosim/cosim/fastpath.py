@@ -9,11 +9,6 @@ returns None and the master falls back to its Python loop (with a warning).
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
 import warnings
 from ctypes import POINTER, c_double, c_int, c_long, c_uint, c_void_p
 from functools import cache
@@ -21,6 +16,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from vco_cosim.ckernel import load_kernel
+from vco_cosim.cosim.signals import RECORD_SIGNALS
 
 SOURCE = Path(__file__).with_name("c") / "fastloop.c"
 DONE, DIVERGED, FMI_ERROR = 0, 1, 2
@@ -62,56 +60,14 @@ class CController(ctypes.Structure):
 
 
 class CRecord(ctypes.Structure):
-    _fields_ = [
-        (name, _PD)
-        for name in (
-            "disturbance",
-            "control",
-            "acceleration",
-            "acceleration_true",
-            "displacement",
-            "velocity",
-            "force",
-        )
-    ]
-
-
-def cache_dir() -> Path:
-    """Per-user folder for the compiled loop."""
-    env = os.environ.get("VCO_COSIM_CACHE")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "vco-cosim"
-
-
-def _compile(source: Path, target: Path) -> None:
-    gcc = shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
-    if gcc is None:
-        raise OSError("no C compiler (gcc) found")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
-    os.close(fd)
-    try:
-        cmd = [gcc, "-O2", "-shared", "-fPIC", "-o", tmp, str(source), "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-        if proc.returncode != 0:
-            raise OSError(f"gcc failed: {proc.stderr.strip()[:500]}")
-        os.replace(tmp, target)  # atomic: concurrent processes never see half a library
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    _fields_ = [(name, _PD) for name in RECORD_SIGNALS]
 
 
 @cache
 def load_library() -> Any | None:
     """The compiled loop, compiling it if needed; None (with a warning) if impossible."""
-    digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:16]
-    target = cache_dir() / f"fastloop-{digest}.so"
     try:
-        if not target.is_file():
-            _compile(SOURCE, target)
-        lib = ctypes.CDLL(str(target))
+        lib = load_kernel(SOURCE, "fastloop")
     except OSError as exc:
         warnings.warn(
             f"compiled master loop unavailable ({exc}); using the Python loop",

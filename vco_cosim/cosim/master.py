@@ -34,6 +34,7 @@ import pandas as pd
 from vco_cosim.cosim import fastpath
 from vco_cosim.cosim.rig import Rig
 from vco_cosim.cosim.signals import (
+    RECORD_SIGNALS,
     DisturbanceSpec,
     disturbance_samples,
     rng_streams,
@@ -42,16 +43,7 @@ from vco_cosim.cosim.signals import (
 from vco_cosim.errors import ConfigError, SimulationError
 from vco_cosim.metrics import performance_index
 
-COLUMNS = (
-    "time",
-    "disturbance",
-    "control",
-    "acceleration",
-    "acceleration_true",
-    "displacement",
-    "velocity",
-    "force",
-)
+COLUMNS = ("time", *RECORD_SIGNALS)
 L_INTERVAL = 1000
 CHUNK = 4000
 #: coupling flags (Rig.coupling_flags): interpolate the disturbance, predict the actuator

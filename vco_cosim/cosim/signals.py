@@ -20,6 +20,18 @@ from vco_cosim.errors import ConfigError
 DISTURBANCE_KINDS = ("white-noise", "sweep", "sine", "csv", "none")
 
 
+#: The signals the master records at each sample, after ``time`` (SI units).
+RECORD_SIGNALS = (
+    "disturbance",
+    "control",
+    "acceleration",
+    "acceleration_true",
+    "displacement",
+    "velocity",
+    "force",
+)
+
+
 @dataclass(frozen=True)
 class DisturbanceSpec:
     """The disturbance force on the structure, as configured in ``[disturbance]``."""

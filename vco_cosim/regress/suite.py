@@ -46,18 +46,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from vco_cosim.cosim.signals import RECORD_SIGNALS
 from vco_cosim.errors import ConfigError
 from vco_cosim.regress.tube import Tolerance
 
-SIGNALS = (
-    "disturbance",
-    "control",
-    "acceleration",
-    "acceleration_true",
-    "displacement",
-    "velocity",
-    "force",
-)
+SIGNALS = RECORD_SIGNALS
 DEFAULT_SIGNALS = ("acceleration", "control", "displacement", "force")
 TOL_KEYS = ("abs_tol", "rel_tol", "time_tol")
 DEFAULT_KEYS = ("signals", *TOL_KEYS, "decimate", "tolerance", "config")

@@ -9,13 +9,13 @@ returns a :class:`Reproduction`. Each row holds descriptive keys (``controller``
 from __future__ import annotations
 
 import importlib
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from vco_cosim.errors import ConfigError
+from vco_cosim.jsonutil import json_safe
 
 #: Modules that register reproductions, imported on first use.
 REPRODUCTION_MODULES: tuple[str, ...] = ("chapter2", "chapter3", "chapter4", "chapter5")
@@ -35,7 +35,7 @@ class Reproduction:
         return {
             "id": self.id,
             "title": self.title,
-            "rows": [_jsonable(r) for r in self.rows],
+            "rows": [json_safe(r) for r in self.rows],
             "figures": [str(p) for p in self.figures],
             "notes": self.notes,
         }
@@ -73,14 +73,3 @@ def run_reproduction(id: str, out_dir: Path, options: dict[str, Any] | None = No
         raise ConfigError(f"unknown reproduction {id!r}; known: {', '.join(sorted(_REGISTRY))}")
     out_dir.mkdir(parents=True, exist_ok=True)
     return _REGISTRY[id][1](out_dir, dict(options or {}))
-
-
-def _jsonable(row: dict[str, Any]) -> dict[str, Any]:
-    out = {}
-    for k, v in row.items():
-        if isinstance(v, float) and not math.isfinite(v):
-            v = None
-        elif hasattr(v, "item"):  # numpy scalar
-            v = v.item()
-        out[k] = v
-    return out

@@ -31,11 +31,7 @@ from __future__ import annotations
 
 import ctypes
 import glob
-import hashlib
 import os
-import shutil
-import subprocess
-import tempfile
 from ctypes import POINTER, c_double, c_int, c_long
 from dataclasses import dataclass
 from functools import cache
@@ -45,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from vco_cosim.analysis.frf import foh_discretize
+from vco_cosim.ckernel import load_kernel
 from vco_cosim.errors import SimulationError
 
 SOURCE = Path(__file__).with_name("c") / "dss.c"
@@ -90,39 +87,11 @@ def limit_blas_threads(n: int = 1) -> bool:
 # --------------------------------------------------------------------------- the kernel
 
 
-def _cache_dir() -> Path:
-    from vco_cosim.cosim.fastpath import cache_dir
-
-    return cache_dir()
-
-
-def _compile(target: Path) -> None:
-    gcc = shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
-    if gcc is None:
-        raise OSError("no C compiler (gcc) found")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
-    os.close(fd)
-    try:
-        cmd = [gcc, "-O3", "-shared", "-fPIC", "-o", tmp, str(SOURCE), "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-        if proc.returncode != 0:
-            raise OSError(f"gcc failed: {proc.stderr.strip()[:400]}")
-        os.replace(tmp, target)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 @cache
 def _kernel() -> Any | None:
     """The compiled dss_run, or None (then a numpy loop runs instead)."""
     try:
-        digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:16]
-        target = _cache_dir() / f"dss-{digest}.so"
-        if not target.is_file():
-            _compile(target)
-        lib = ctypes.CDLL(str(target))
+        lib = load_kernel(SOURCE, "dss", "-O3")
     except OSError:
         return None
     fn = lib.dss_run
