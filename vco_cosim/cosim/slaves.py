@@ -19,6 +19,7 @@ import itertools
 import math
 import shutil
 import tempfile
+import weakref
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -194,6 +195,8 @@ class _FmiSlave(Slave):
         self.md = model_description or read_description(self.path)
         self.variables = variables_of(self.md)
         self._tmp = tempfile.mkdtemp(prefix=f"vco-cosim-{name}-")
+        # the extracted FMU goes with the slave even if close() is never called
+        weakref.finalize(self, shutil.rmtree, self._tmp, True)
         self._fmu: Any = None
         self._log = _Logger.shared()
         self.instance_name = f"{name}#{next(_INSTANCES)}"
