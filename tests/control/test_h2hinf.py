@@ -1,18 +1,56 @@
-"""Mixed H2/H-infinity controller (2.21)-(2.38): norms in original units, LMI bound, rig check."""
+"""Mixed H2/H-infinity controller (2.21)-(2.38): norms in original units, LMI bound, loops.
+
+Checks, independent of the synthesis: closed-loop poles of the LFT rebuilt from the stored
+continuous controller, ||T_z2w||_2 by Gramian and by a frequency integral, ||T_zinf w||_inf
+by a dense sweep; the discrete (ZOH, 20 kHz) loop on the SDOF of Table 3.1 and on the plate
+models plate1..plate4 (exact sampled-data FRF of the linearised FMUs, the `frf` command's
+path). Thesis Table 2.4 (measured): #1 -16.1/-12.6 dB (114/257 Hz), #2 -10.9/-9.6 (105/225),
+#3 -11.2/-17.2 (97/215), #4 -21.2 (224).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import rig_model as rm
-from test_hinf import BAND, TS, mats, sdof_rig
 
-from vco_cosim.control.h2hinf import design_h2hinf, h2hinf_plant, mixed_h2hinf
+from vco_cosim.control.h2hinf import MAX_POLE_RAD_S, design_h2hinf, h2hinf_plant, mixed_h2hinf
+from vco_cosim.control.h2hinf_weights import GeneralizedPlant, mixed_synthesis
 from vco_cosim.control.lmi import StateSpace, h2_norm
 from vco_cosim.errors import DesignError
 from vco_cosim.vco import ActuatorParams, VCOParams
 
 ACT, VCO = ActuatorParams(), VCOParams()
+TS = 5e-5
+BAND = (100.0, 200.0)
+M1, K1, C1 = 1.2, 1.0e6, 10.95  # Table 3.1
+M0, K0, C0 = 0.2031, 3518.0, 1.186  # Table 2.1
+
+#: Exact sampled-data reductions [dB] at the open-loop peaks in 50-1000 Hz (gamma = 0.97).
+PLATE_TABLE = {
+    "plate1": [(115.8, -17.40), (257.4, -13.87), (486.3, -4.19), (852.7, -7.33)],
+    "plate2": [(105.8, -16.86), (227.2, -7.01), (403.6, -12.10), (818.4, -7.35)],
+    "plate3": [(97.0, -16.08), (209.6, -1.74), (380.7, -14.19)],
+    "plate4": [(224.0, -11.14), (616.4, -8.19), (717.8, -6.16)],
+}
+
+
+def sdof_rig() -> rm.Rig:
+    """Table 3.1 SDOF with the Table 2.1 actuator; states [x1, v1, x0, v0], inputs [u, d]."""
+    a = np.array(
+        [
+            [0.0, 1.0, 0.0, 0.0],
+            [-(K1 + K0) / M1, -(C1 + C0) / M1, K0 / M1, C0 / M1],
+            [0.0, 0.0, 0.0, 1.0],
+            [K0 / M0, C0 / M0, -K0 / M0, -C0 / M0],
+        ]
+    )
+    b = np.array([[0.0, 0.0], [-1.0 / M1, 1.0 / M1], [0.0, 0.0], [1.0 / M0, 0.0]])
+    return rm.Rig(a, b, a[1:2].copy(), b[1:2].copy())
+
+
+def mats(c):
+    return c.A, c.B, c.C, c.D
 
 
 @pytest.fixture(scope="module")
@@ -25,44 +63,77 @@ def loose():
     return mixed_h2hinf(ACT, VCO, 0.5, 1.0, 0.5)
 
 
+def _k(ctrl) -> StateSpace:
+    k = ctrl.meta["continuous"]
+    return StateSpace(*(np.array(k[m], dtype=float) for m in "ABCD"))
+
+
 def _open_loop_h2() -> float:
     g = h2hinf_plant(ACT, VCO, 0.5, 1.0)
     return h2_norm(StateSpace(g.A, g.Bw, g.Cz[:1], g.Dzw[:1]))
 
 
-def _h2_by_frequency(ctrl) -> float:
-    """||T_z2w||_2^2 = (1/pi) int_0^inf |T(jw)|^2 dw by trapezoid on a log grid (LFT of FRFs)."""
-    k = ctrl.meta["continuous"]
-    kk = StateSpace(*(np.array(k[m]) for m in "ABCD"))
-    g = h2hinf_plant(ACT, VCO, 0.5, 1.0)
-    w = np.geomspace(1e-1, 1e10, 60001)
-    n = g.n
-    vals = np.empty(w.size)
+def _lft(g, kk: StateSpace, w: np.ndarray, row: int) -> np.ndarray:
+    """T_{z_row w}(j w) from the FRFs of G and K (no closed-loop realisation)."""
+    n, nk = g.n, kk.A.shape[0]
+    out = np.empty(w.size, complex)
     for i, wi in enumerate(w):
         r = np.linalg.inv(1j * wi * np.eye(n) - g.A)
-        kv = (kk.C @ np.linalg.solve(1j * wi * np.eye(kk.A.shape[0]) - kk.A, kk.B) + kk.D)[0, 0]
-        g11, g12 = (g.Cz[0] @ r @ g.Bw)[0], (g.Cz[0] @ r @ g.Bu)[0]
+        kv = (kk.C @ np.linalg.solve(1j * wi * np.eye(nk) - kk.A, kk.B) + kk.D)[0, 0]
+        g11 = (g.Cz[row] @ r @ g.Bw)[0] + g.Dzw[row, 0]
+        g12 = (g.Cz[row] @ r @ g.Bu)[0] + g.Dzu[row, 0]
         g21 = (g.Cy @ r @ g.Bw + g.Dyw)[0, 0]
         g22 = (g.Cy @ r @ g.Bu + g.Dyu)[0, 0]
-        vals[i] = abs(g11 + g12 * kv / (1 - g22 * kv) * g21) ** 2
-    return float(np.sqrt(np.trapezoid(vals, w) / np.pi))
+        out[i] = g11 + g12 * kv / (1 - g22 * kv) * g21
+    return out
 
 
-def test_hinf_constraint_met_in_original_coordinates(ctrl) -> None:
+def test_default_gamma_weights_and_meta(ctrl) -> None:
     m = ctrl.meta
-    assert m["gamma"] == 0.95
-    assert m["hinf_norm"] < m["gamma"]
-    assert all(re < 0 for re, _ in m["closed_loop_poles"])
+    assert (m["W2"], m["W_inf"], m["gamma"], m["gamma_requested"]) == (0.5, 1.0, 0.97, 0.97)
+    assert m["gamma_achieved"] == m["hinf_norm"] < m["gamma"]
+    assert m["gamma_achieved"] > 0.99 * m["gamma"]  # the constraint is active
+    assert m["controller_fastest_pole_rad_s"] < MAX_POLE_RAD_S
+    assert ctrl.sample_time == TS and ctrl.kind == "h2hinf"
+
+
+def test_closed_loop_poles_rebuilt_in_original_coordinates(ctrl) -> None:
+    g = h2hinf_plant(ACT, VCO, 0.5, 1.0)
+    cl = g.closed_loop(_k(ctrl))
+    poles = np.sort_complex(cl.poles)
+    assert np.max(poles.real) < 0
+    stored = np.array([complex(re, im) for re, im in ctrl.meta["closed_loop_poles"]])
+    np.testing.assert_allclose(np.sort_complex(stored), poles, rtol=1e-9)
+    # the open-loop VCO mode (42 kHz, zeta = c0 / (2 sqrt(kv mv)) = 0.224) is damped: every
+    # closed-loop pole above 1 kHz has zeta > 0.4; the actuator mode (20.9 Hz) stays
+    fast = poles[np.abs(poles) > 2 * np.pi * 1e3]
+    assert fast.size >= 3 and np.all(-fast.real / np.abs(fast) > 0.4)
+    slow = poles[np.abs(poles) < 2 * np.pi * 50.0]
+    assert np.allclose(np.abs(slow) / (2 * np.pi), 20.9, atol=0.1)
 
 
 def test_h2_norm_below_lmi_bound_and_open_loop(ctrl) -> None:
     m = ctrl.meta
     assert m["h2_norm"] <= m["h2_bound_lmi"]
-    assert m["h2_norm"] < 0.5 * _open_loop_h2()
+    assert m["h2_norm"] < 0.2 * _open_loop_h2()
 
 
 def test_h2_gramian_matches_frequency_integral(ctrl) -> None:
-    assert _h2_by_frequency(ctrl) == pytest.approx(ctrl.meta["h2_norm"], rel=2e-3)
+    """||T_z2w||_2^2 = (1/pi) int_0^inf |T(jw)|^2 dw, trapezoid on a log grid."""
+    g = h2hinf_plant(ACT, VCO, 0.5, 1.0)
+    w = np.geomspace(1e-1, 1e10, 60001)
+    vals = np.abs(_lft(g, _k(ctrl), w, 0)) ** 2
+    h2 = float(np.sqrt(np.trapezoid(vals, w) / np.pi))
+    assert h2 == pytest.approx(ctrl.meta["h2_norm"], rel=2e-3)
+
+
+def test_hinf_norm_matches_dense_sweep(ctrl) -> None:
+    g = h2hinf_plant(ACT, VCO, 0.5, 1.0)
+    w = 2 * np.pi * np.geomspace(1.0, 1e7, 40001)
+    mag = np.abs(_lft(g, _k(ctrl), w, 1))
+    assert mag.max() <= ctrl.meta["hinf_norm"] * (1 + 1e-9)
+    assert mag.max() == pytest.approx(ctrl.meta["hinf_norm"], rel=1e-4)
+    assert w[np.argmax(mag)] / (2 * np.pi) == pytest.approx(ctrl.meta["hinf_peak_hz"], rel=2e-3)
 
 
 def test_tighter_gamma_costs_h2(ctrl, loose) -> None:
@@ -71,11 +142,10 @@ def test_tighter_gamma_costs_h2(ctrl, loose) -> None:
 
 
 def test_discrete_block_on_the_sdof_rig(ctrl) -> None:
-    """Sampled loop stable; reported reduction at the 146 Hz peak (no thesis figure)."""
-    assert ctrl.sample_time == TS and ctrl.kind == "h2hinf"
+    """Sampled loop stable; reduction at the 146 Hz peak (no thesis figure for this kind)."""
     assert rm.spectral_radius(sdof_rig(), mats(ctrl), TS) < 1.0
     red = rm.peak_reduction_db(sdof_rig(), mats(ctrl), TS, BAND)["at_open_peak"]
-    assert red < -6.0
+    assert red == pytest.approx(-11.33, abs=0.05)
 
 
 def test_sampled_design_plant_loop_is_reported(ctrl) -> None:
@@ -84,7 +154,103 @@ def test_sampled_design_plant_loop_is_reported(ctrl) -> None:
     assert ctrl.meta["sampled_design_plant_radius"] > 1.0
 
 
-@pytest.mark.parametrize(("key", "value"), [("W2", 0.0), ("W_inf", -1.0), ("gamma", 0.0)])
+def _plate_study(preset: str):
+    from vco_cosim.analysis.frf import close_loop_sampled, frf_db
+    from vco_cosim.analysis.linear_rig import lti_model
+    from vco_cosim.analysis.peaks import peak_table
+    from vco_cosim.analysis.study import _disturbance_hold, exact_frf, exact_grid
+    from vco_cosim.cosim.config import RigConfig
+    from vco_cosim.cosim.rig import build_rig
+    from vco_cosim.cosim.runner import design_from_config
+
+    doc = {
+        "simulation": {"step": TS, "duration": 2.0},
+        "structure": {"preset": preset},
+        "disturbance": {"kind": "white-noise"},
+        "controller": {"kind": "h2hinf"},
+    }
+    cfg = RigConfig.from_dict(doc, source=f"test/{preset}")
+    with build_rig(cfg) as rig:
+        c = design_from_config(cfg, rig)
+        grid = exact_grid(cfg.band)
+        h_open, h_closed = exact_frf(rig, c, cfg, grid)
+        model = lti_model(rig, cfg.duration)
+        a_cl = close_loop_sampled(model, c, TS, disturbance_hold=_disturbance_hold(rig))[0]
+    peaks = peak_table(grid, frf_db(h_open), frf_db(h_closed), fmin=50.0, fmax=1000.0)
+    return peaks, float(np.max(np.abs(np.linalg.eigvals(a_cl))))
+
+
+@pytest.fixture(scope="module")
+def plates():
+    return {p: _plate_study(p) for p in PLATE_TABLE}
+
+
+@pytest.mark.parametrize("preset", list(PLATE_TABLE))
+def test_plate_loop_stable_peak_table_and_no_amplification(plates, preset) -> None:
+    peaks, radius = plates[preset]
+    assert radius < 1.0
+    got = [(float(r.peak_hz), float(r.reduction_db)) for r in peaks.itertuples()]
+    assert len(got) == len(PLATE_TABLE[preset])
+    for (f, red), (f_ref, red_ref) in zip(got, PLATE_TABLE[preset], strict=True):
+        assert f == pytest.approx(f_ref, abs=0.2)
+        assert red == pytest.approx(red_ref, abs=0.05)
+    assert max(red for _, red in got) <= 1.0
+
+
+@pytest.mark.parametrize(
+    ("preset", "index"),
+    [
+        ("plate1", 0),
+        ("plate1", 1),
+        ("plate2", 0),
+        ("plate2", 1),
+        ("plate3", 0),
+        pytest.param(
+            "plate3",
+            1,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="open: 210 Hz mode nearly nodal at B (phi_B = 0.29) needs ~150-200 N s/m"
+                " of in-band damping; (2.38) gives ~36 N s/m at gamma = 0.97 (-1.7 dB)",
+            ),
+        ),
+        ("plate4", 0),
+        ("plate4", 1),
+    ],
+)
+def test_plate_first_two_peaks_reduced_by_6_db(plates, preset, index) -> None:
+    """Project acceptance: the first two open-loop peaks in 50-1000 Hz reduced by >= 6 dB."""
+    peaks, _ = plates[preset]
+    assert float(peaks.reduction_db.iloc[index]) <= -6.0
+
+
+@pytest.mark.parametrize(
+    ("key", "value"), [("W2", 0.0), ("W_inf", -1.0), ("gamma", 0.0), ("gamma", -0.5)]
+)
 def test_bad_weights_raise_design_error_naming_parameter(key, value) -> None:
     with pytest.raises(DesignError, match=key):
         design_h2hinf({key: value}, TS, ACT, VCO)
+
+
+@pytest.mark.parametrize("gamma", [0.99, 1.1])
+def test_degenerate_gamma_is_refused(gamma) -> None:
+    """From gamma ~ 0.985 the optimum cancels w through 1/mv (poles ~1e10 rad/s): refused."""
+    with pytest.raises(DesignError, match="parameter 'gamma'.*1/mv feedthrough"):
+        design_h2hinf({"gamma": gamma}, TS, ACT, VCO)
+
+
+def test_infeasible_lmi_names_gamma() -> None:
+    """An unstable mode that u cannot reach: no controller exists, the LMI is infeasible."""
+    g = GeneralizedPlant(
+        A=np.array([[1.0, 0.0], [0.0, -1.0]]),
+        Bw=np.array([[1.0], [1.0]]),
+        Bu=np.array([[0.0], [1.0]]),
+        Cz=np.array([[1.0, 1.0], [0.0, 0.0]]),
+        Dzw=np.zeros((2, 1)),
+        Dzu=np.array([[0.0], [1.0]]),
+        Cy=np.array([[1.0, 1.0]]),
+        Dyw=np.zeros((1, 1)),
+        Dyu=np.zeros((1, 1)),
+    )
+    with pytest.raises(DesignError, match="gamma = 0.5: the LMI is infeasible"):
+        mixed_synthesis(g, [0], [1], 0.5)

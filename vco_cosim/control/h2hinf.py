@@ -2,18 +2,32 @@
 
 Generalized plant G (2.21)-(2.37) on x_G = x_va (2.9): z2 = sqrt(W2) xv' (2.30),
 z_inf = sqrt(W_inf) u (2.33), y = xv'' with D_G1y = 1/mv, D_G2y = -1/mv (2.31), (2.36)-(2.37).
-(2.38) is solved with the common-Lyapunov change-of-variables LMIs of lmi.py (Scherer,
-Gahinet, Chilali 1997) on a time-scaled, state-balanced copy of G; D_G2y is handled by
-designing for y - D_G2y u and absorbing it afterwards (lmi.absorb_dyu).
+(2.38) is solved with the common-Lyapunov change-of-variables LMIs (Scherer, Gahinet,
+Chilali 1997; frozen copy in h2hinf_weights.py) on a time-scaled, state-balanced copy of G;
+D_G2y is handled by designing for y - D_G2y u and absorbing it afterwards. The result is
+checked in original coordinates: closed-loop poles, ||T_z2w||_2 from the Gramian,
+||T_zinf w||_inf by a frequency sweep of the LFT (lmi.h2_norm, lmi.hinf_norm).
 
-gamma is not given by the thesis. Default 0.95: ||T_zinf w||_inf = ||u / w||_inf < 0.95, the
-coil force stays below the VCO coupling force w = kv x1 (2.7) at every frequency. For
-gamma >= 1 the optimum drifts to cancelling w through the 1/mv feedthrough of y
-(controller poles beyond 1e10 rad/s, a numerically degenerate controller); below 1 the
-controller is well conditioned and ||T_z2w||_2 falls monotonically with gamma.
+What decides the design. Both channels live at the VCO mode (sqrt(kv/mv) ~ 42 kHz): the
+open-loop ||T_z2w||_2 is that lightly damped mode (H2^2 = W2 / (2 mv (c0 + cv)) for a pure
+damper), and for a controller acting as a damper c on the VCO, |T_zinf w| peaks there at
+sqrt(W_inf) c / (c + c0 + cv). The optimum of (2.38) is such a damper, flat from ~100 Hz to
+beyond 10 kHz, with c ~ (c0 + cv) g / (1 - g), g = gamma / sqrt(W_inf); the in-band damping
+of the structure is that c. In exact arithmetic W2 only scales the objective and W_inf acts
+through gamma / sqrt(W_inf) alone; numerically the LMI's bound on X, Y and its margins make
+W2 = 2 or 0.05 move the controller by up to ~8 %, and W_inf = 4 with gamma = 1.94
+degenerates where W_inf = 1, gamma = 0.97 does not: gamma is tuned at Table 2.3's weights.
 
-The continuous controller is discretised by ZOH (lmi.zoh: Tustin would put its fast
-poles near z = -1), Ts = 5e-5 s by default.
+gamma is not given by the thesis. Default 0.97: the largest round value with a clear margin
+below the degeneration found at gamma ~ 0.983-0.985, where the optimum stops damping the VCO
+and cancels w through the 1/mv feedthrough of y instead (a virtual mass; controller poles
+beyond 1e10 rad/s, less in-band damping: c(210 Hz) falls from ~40 to ~27 N s/m). Such
+solutions are refused (DesignError naming gamma, ``MAX_POLE_RAD_S``). 0.95 -> 0.97 raises
+the in-band damping from ~24 to ~36-40 N s/m and improves every plate peak and the SDOF
+(Table 3.1) peak (-9.4 -> -11.3 dB).
+
+The continuous controller is discretised by ZOH (Tustin would put its fast poles near
+z = -1), Ts = 5e-5 s by default.
 """
 
 from __future__ import annotations
@@ -25,26 +39,27 @@ import numpy as np
 
 from vco_cosim.control.base import DiscreteStateSpaceController
 from vco_cosim.control.design import register, reject_unknown, take_band, take_float
-from vco_cosim.control.lmi import (
+from vco_cosim.control.h2hinf_weights import (
     GeneralizedPlant,
     StateSpace,
     absorb_dyu,
-    h2_norm,
-    hinf_norm,
-    lft_gains,
     mixed_synthesis,
     sampled_loop_radius,
     scale_plant,
     unscale_controller,
     zoh,
 )
+from vco_cosim.control.lmi import h2_norm, hinf_norm, lft_gains
 from vco_cosim.errors import DesignError
 from vco_cosim.vco.model import design_plant
 from vco_cosim.vco.params import ActuatorParams, VCOParams
 
-DEFAULTS: dict[str, float] = {"W2": 0.5, "W_inf": 1.0, "gamma": 0.95}
+DEFAULTS: dict[str, float] = {"W2": 0.5, "W_inf": 1.0, "gamma": 0.97}
 #: Time scale of the synthesis (rad/s): geometric middle of the 21 Hz and 42 kHz modes.
 OMEGA_SCALE = 2 * np.pi * 1000.0
+#: A continuous controller pole beyond this (rad/s, ~400 x the VCO mode) marks the
+#: degenerate feedthrough-cancelling optimum (healthy designs: ~1e6, degenerate: ~1e10).
+MAX_POLE_RAD_S = 1e8
 
 
 @dataclass(frozen=True)
@@ -98,6 +113,15 @@ def mixed_h2hinf(
             f"parameter 'gamma' = {gamma:g}: the LMI solution does not give a stable loop with "
             f"||T_zinf w||_inf < gamma (achieved {hinf:.4g})"
         )
+    fastest = float(np.max(np.abs(k.poles))) if k.A.size else 0.0
+    if fastest > MAX_POLE_RAD_S:
+        w_vco = float(np.sqrt(vco.kv / vco.mv))
+        raise DesignError(
+            f"parameter 'gamma' = {gamma:g} is not reachable by a VCO damper: the optimum "
+            f"degenerates into cancelling w through the 1/mv feedthrough of y (controller "
+            f"pole at {fastest:.3g} rad/s, {fastest / w_vco:.3g} x the VCO mode); use a smaller "
+            f"gamma (with Table 2.3's W2, W_inf: gamma <= 0.98)"
+        )
     return MixedDesign(
         k, g, gamma, nu * np.sqrt(OMEGA_SCALE), h2, hinf, w_peak / (2 * np.pi), cl.poles
     )
@@ -107,7 +131,7 @@ def mixed_h2hinf(
 def design_h2hinf(
     params: dict[str, Any], sample_time: float, actuator: ActuatorParams, vco: VCOParams
 ) -> DiscreteStateSpaceController:
-    """Design kind "h2hinf": params W2, W_inf (Table 2.3), gamma (default 0.95), band_hz."""
+    """Design kind "h2hinf": params W2, W_inf (Table 2.3), gamma (default 0.97), band_hz."""
     p = dict(params)
     w2 = take_float(p, "W2", DEFAULTS["W2"])
     w_inf = take_float(p, "W_inf", DEFAULTS["W_inf"])
@@ -122,10 +146,13 @@ def design_h2hinf(
         W2=w2,
         W_inf=w_inf,
         gamma=gamma,
+        gamma_requested=gamma,
+        gamma_achieved=d.hinf,
         h2_bound_lmi=d.h2_bound,
         h2_norm=d.h2,
         hinf_norm=d.hinf,
         hinf_peak_hz=d.hinf_freq_hz,
+        controller_fastest_pole_rad_s=float(np.max(np.abs(d.K.poles))),
         closed_loop_poles=_poles(d.poles),
     )
     return DiscreteStateSpaceController(kd.A, kd.B, kd.C, kd.D, sample_time, meta, "h2hinf")
