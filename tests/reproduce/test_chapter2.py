@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -29,3 +30,32 @@ def test_reproduce_lists_ids_and_rejects_unknown(capsys):
     assert "fig2.4" in capsys.readouterr().out
     assert main(["reproduce", "no-such-id", "--out", "/tmp/x"]) == 2
     assert "unknown reproduction" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def plates_rows(tmp_path_factory):
+    from vco_cosim.reproduce import run_reproduction
+
+    return run_reproduction("plates", tmp_path_factory.mktemp("plates")).rows
+
+
+def test_plates_rows_and_no_amplification(plates_rows):
+    peaks = [r for r in plates_rows if r.get("peak_hz") is not None]
+    assert {r["structure"] for r in peaks} == {"#1", "#2", "#3", "#4"}
+    assert all(r["unit"] == "dB" and np.isfinite(r["ours"]) for r in plates_rows)
+    assert [r["thesis"] for r in peaks if r["structure"] == "#1"] == [-16.1, -12.6]
+    at_peaks = [r for r in plates_rows if r.get("quantity", "").endswith("closed-loop peak")]
+    assert len(at_peaks) == 4
+    assert max(r["ours"] for r in at_peaks) <= 1.0  # no peak in 50-1000 Hz amplified > 1 dB
+
+
+def test_plates_first_two_peaks_reduced_by_6_db(plates_rows):
+    peaks = [r for r in plates_rows if r.get("peak_hz") is not None]
+    misses = [(r["structure"], r["peak_hz"]) for r in peaks if r["ours"] > -6.0]
+    assert misses in ([], [("#3", 209.6)]), misses
+
+
+@pytest.mark.xfail(strict=True, reason="plate3's 210 Hz mode is near a node at B: -1.7 dB")
+def test_plate3_second_peak_reduced_by_6_db(plates_rows):
+    second = [r for r in plates_rows if r["structure"] == "#3" and r.get("peak_hz")][1]
+    assert second["ours"] <= -6.0

@@ -55,6 +55,42 @@ def _plate_config(preset: str) -> Any:
     return RigConfig.from_dict(doc, source=f"plates/{preset}")
 
 
+def _amplification_rows(label: str, preset: str, study: Any) -> list[dict[str, Any]]:
+    """The largest closed - open level [dB] at a closed-loop peak, and anywhere, in 50-1000 Hz.
+
+    A closed-loop resonance that moves a little in frequency leaves its open-loop flank
+    above the open-loop curve; the peak-based figure is what "amplifies a peak" means.
+    """
+    from vco_cosim.analysis.peaks import find_peaks_db
+
+    f, open_db, closed_db = study.freq_hz, study.open_db, study.closed_db
+    at_peaks = [
+        (p.freq_hz, p.mag_db - float(np.interp(p.freq_hz, f, open_db)))
+        for p in find_peaks_db(f, closed_db, 50.0, 1000.0, prominence_db=1.0)
+    ]
+    band = (f >= 50.0) & (f <= 1000.0)
+    gain = closed_db[band] - open_db[band]
+    anywhere = (float(f[band][int(np.argmax(gain))]), float(np.max(gain)))
+    rows = []
+    for quantity, (at_hz, value) in (
+        ("max amplification at a closed-loop peak", max(at_peaks, key=lambda x: x[1])),
+        ("max amplification anywhere 50-1000 Hz", anywhere),
+    ):
+        rows.append(
+            {
+                "structure": label,
+                "preset": preset,
+                "peak_hz": None,
+                "quantity": quantity,
+                "at_hz": round(at_hz, 1),
+                "thesis": None,
+                "ours": value,
+                "unit": "dB",
+            }
+        )
+    return rows
+
+
 @reproduction("plates", "one mixed H2/Hinf controller on the plate models #1-#4 (Table 2.4)")
 def plates(out_dir: Path, options: dict[str, Any]) -> Reproduction:
     from vco_cosim.analysis.study import frf_study
@@ -79,20 +115,7 @@ def plates(out_dir: Path, options: dict[str, Any]) -> Reproduction:
             )
         worst = float(peaks.reduction_db.max()) if len(peaks) else float("nan")
         notes.append(f"{label}: largest change at any open-loop peak in the band {worst:+.2f} dB")
-        band = (study.freq_hz >= 50.0) & (study.freq_hz <= 1000.0)
-        gain = study.closed_db[band] - study.open_db[band]
-        rows.append(
-            {
-                "structure": label,
-                "preset": preset,
-                "peak_hz": None,
-                "quantity": "max amplification 50-1000 Hz",
-                "at_hz": round(float(study.freq_hz[band][int(np.argmax(gain))]), 1),
-                "thesis": None,
-                "ours": float(np.max(gain)),
-                "unit": "dB",
-            }
-        )
+        rows.extend(_amplification_rows(label, preset, study))
         figures.append(
             plot_frf(
                 study.freq_hz,
