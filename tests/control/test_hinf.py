@@ -2,6 +2,10 @@
 
 Thesis Table 3.2 (SDOF of Table 3.1, 146 Hz peak): #3.1 -31.3 dB, #3.2 -31.6 dB at
 ErK = ErC = 0; at ErK = +50 %, ErC = -50 % #3.1 unstable, #3.2 -31.3 dB.
+
+Ours (exact 20 kHz sampled-data loop of rig_model): #3.1 -31.3 dB at (0, 0), stable but
+marginal at (50, -50) (unstable from ErC = -66 %); #3.2 -30.9 dB at (0, 0), -31.4 dB at
+(50, -50), <= -30.4 dB at all four corners.
 """
 
 from __future__ import annotations
@@ -10,10 +14,11 @@ import numpy as np
 import pytest
 import rig_model as rm
 
-from vco_cosim.control.hinf import design_hinf, design_hinf_robust
-from vco_cosim.control.lmi import StateSpace
+from vco_cosim.control.hinf import design_hinf, design_hinf_robust, hinf_plant
+from vco_cosim.control.lmi import GeneralizedPlant, StateSpace
 from vco_cosim.errors import DesignError
 from vco_cosim.vco import ActuatorParams, VCOParams
+from vco_cosim.vco.model import design_plant
 
 TS = 5e-5
 M1, K1, C1 = 1.2, 1.0e6, 10.95  # Table 3.1
@@ -81,9 +86,8 @@ def test_closed_loop_norm_verified_in_original_coordinates(name, request) -> Non
     sweep = c.meta["hinf_norm"]
     k = c.meta["continuous"]
     assert np.isfinite(sweep)
+    assert sweep <= c.meta["gamma_requested"] * (1 + 1e-6)
     # rebuild the closed loop from the stored continuous controller and the design plant
-    from vco_cosim.control.hinf import hinf_plant
-
     w = c.meta["weights"]
     g = hinf_plant(ActuatorParams(), VCOParams(), w, c.meta["uncertainty"])
     cl = g.closed_loop(StateSpace(*(np.array(k[m]) for m in "ABCD")))
@@ -117,33 +121,119 @@ def test_c31_nominal_reduction_close_to_table_3_2(c31) -> None:
     assert reduction(c31) == pytest.approx(-31.3, abs=3.0)
 
 
-def test_c31_synthesis_bound_attained(c31) -> None:
-    """The central controller's gamma and the verified closed-loop norm agree (<= 2 %)."""
-    assert c31.meta["hinf_norm"] == pytest.approx(c31.meta["gamma_synthesis"], rel=0.02)
-    assert c31.meta["gamma_attained"]
-
-
-@pytest.mark.xfail(strict=True, reason="SB10AD's #3.2 controller misses its gamma (report)")
-def test_c32_synthesis_bound_attained(c32) -> None:
-    assert c32.meta["gamma_attained"]
+@pytest.mark.parametrize("name", ["c31", "c32"])
+def test_synthesis_bound_attained(name, request) -> None:
+    """SB10AD's central controller at 1.1 gamma_opt attains its gamma (verified norm)."""
+    m = request.getfixturevalue(name).meta
+    assert m["gamma_attained"]
+    assert m["hinf_norm"] <= m["gamma_requested"] * (1 + 1e-6)
+    assert m["gamma_requested"] == pytest.approx(1.1 * m["gamma_opt_estimate"], rel=1e-9)
+    assert m["hinf_norm"] >= m["gamma_opt_estimate"] * (1 - 1e-3)
 
 
 @pytest.mark.parametrize(("erk", "erc"), [(0.0, 0.0), *CORNERS])
 def test_c32_stable_with_actuator_errors(c32, erk, erc) -> None:
     assert radius(c32, erk, erc) < 1.0
-    assert reduction(c32, erk, erc) < -15.0
-
-
-@pytest.mark.xfail(strict=True, reason="#3.2 reaches ~-18 dB, not the 25 dB acceptance (report)")
-@pytest.mark.parametrize(("erk", "erc"), [(0.0, 0.0), *CORNERS])
-def test_c32_reduction_meets_acceptance(c32, erk, erc) -> None:
     assert reduction(c32, erk, erc) <= -25.0
 
 
-@pytest.mark.xfail(strict=True, reason="#3.1 stays stable at (50, -50) on this rig (report)")
+@pytest.mark.parametrize(("erk", "erc", "thesis"), [(0.0, 0.0, -31.6), (0.5, -0.5, -31.3)])
+def test_c32_reduction_close_to_table_3_2(c32, erk, erc, thesis) -> None:
+    assert reduction(c32, erk, erc) == pytest.approx(thesis, abs=3.0)
+
+
+def test_c32_keeps_a_wide_rig_margin(c32) -> None:
+    """Beyond the +-50 % box on the SDOF rig: stable out to ErC = -90 % and ErK = +150 %."""
+    for erk, erc in [(0.5, -0.9), (-0.5, -0.9), (1.5, 0.0), (1.5, -0.5)]:
+        assert radius(c32, erk, erc) < 1.0
+
+
+def _family_max_real(c, scale: float, n: int = 11) -> float:
+    """Largest closed-loop pole real part of the continuous design plant (2.8) with the actuator
+    k0 (1 + scale dk), c0 (1 + scale dc) over an n x n grid of (dk, dc) in [-1, 1]^2 (own LFT)."""
+    k = c.meta["continuous"]
+    kk = StateSpace(*(np.array(k[m]) for m in "ABCD"))
+    worst = -np.inf
+    for dk in np.linspace(-1.0, 1.0, n):
+        for dc in np.linspace(-1.0, 1.0, n):
+            act = ActuatorParams(k0=K0 * (1 + scale * dk), c0=C0 * (1 + scale * dc))
+            p = design_plant(act, VCOParams())
+            z = np.zeros((1, 1))
+            g = GeneralizedPlant(
+                p.A,
+                p.B1,
+                p.B2,
+                np.zeros((1, 4)),
+                z,
+                z,
+                p.Cy,
+                np.array([[p.Dw]]),
+                np.array([[p.Du]]),
+            )
+            worst = max(worst, float(np.max(g.closed_loop(kk).poles.real)))
+    return worst
+
+
+def test_c32_real_parametric_certificate(c32) -> None:
+    """Fig. 3.2 with real (Delta_c, Delta_k) in [-1, 1]^2 (k_e = c_e = 50 %): the exact rank-one
+    real-mu margin exceeds 1, and a brute-force grid of perturbed design plants agrees."""
+    rob = c32.meta["robustness"]
+    assert rob["real_margin"] > 1.1
+    assert rob["complex_peak"] >= rob["small_gain"]
+    assert _family_max_real(c32, 0.5) < 0.0
+    # the margin is tight: the brute-force family turns unstable just beyond it (+-58 %)
+    edge = 0.5 * rob["real_margin"]
+    assert _family_max_real(c32, 0.97 * edge, n=21) < 0.0 < _family_max_real(c32, 1.03 * edge, n=21)
+
+
+def test_c31_not_robust_on_the_design_plant_family(c31) -> None:
+    """The nominal design has no margin for actuator errors even on its own design plant."""
+    assert _family_max_real(c31, 0.0, n=1) < 0.0
+    assert _family_max_real(c31, 0.5) > 0.0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="unstructured small gain (complex Delta, ||.|| < 1/sqrt(2)) is out of reach: "
+    "|W(j w_a)| ~ 11 at the actuator resonance even for K = 0; certified by the real margin",
+)
+def test_c32_small_gain_certificate(c32) -> None:
+    assert c32.meta["robustness"]["small_gain"] < 1.0 / np.sqrt(2.0)
+
+
+def test_uncertainty_weights_match_3_5_to_3_8() -> None:
+    """The realised W1, W2 (driven by y_a) equal (3.5)-(3.8) at k_e = c_e = 50 %."""
+    act, vco = ActuatorParams(), VCOParams()
+    w = {"q_v": 1.0, "R": 1.0, "sigma": 1.0, "Q": 0.0}
+    g = hinf_plant(act, vco, w, 0.5)
+    m0, k0, c0, mv, kv = act.m0, act.k0, act.c0, vco.mv, vco.kv
+    ke, ce = 0.5 * k0, 0.5 * c0
+    den = [m0 * mv, (m0 + mv) * c0, (m0 + mv) * k0 + m0 * kv, c0 * kv, k0 * kv]
+    w1 = [(m0 + mv) * ce, 0.0, kv * ce, 0.0]
+    w2 = [(m0 + mv) * ke, 0.0, kv * ke]
+    aw, bw = g.A[4:8, 4:8], design_plant(act, vco).B2  # W block driven by y_a via B_va2
+    for f in (1.0, 20.9, 146.0, 1.0e3, 4.0e4):
+        s = 2j * np.pi * f
+        h = g.Cz[2:4, 4:8] @ np.linalg.solve(s * np.eye(4) - aw, bw)
+        ref = np.array([np.polyval(w1, s), np.polyval(w2, s)]) / np.polyval(den, s)
+        np.testing.assert_allclose(h[:, 0], ref, rtol=1e-7)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="#3.1 stays (marginally) stable at (50, -50) on the SDOF rig; see the margin test",
+)
 def test_c31_fails_at_stiff_underdamped_actuator(c31) -> None:
     nominal = reduction(c31)
     assert radius(c31, 0.5, -0.5) >= 1.0 or reduction(c31, 0.5, -0.5) >= nominal + 10.0
+
+
+def test_c31_margin_is_thin_near_the_50_percent_corners(c31) -> None:
+    """#3.1 is destabilised just beyond the box: ErC -66 % at ErK +50 %, -52 % at ErK -50 %,
+    ErK +70 % at ErC -50 %, where #3.2 is not."""
+    for erk, erc in [(0.5, -0.7), (-0.5, -0.55), (0.7, -0.5)]:
+        assert radius(c31, erk, erc) > 1.0
+    assert 1.0 - radius(c31, -0.5, -0.5) < 1e-5
 
 
 def test_design_is_discrete_at_the_sample_rate(c31) -> None:
@@ -162,6 +252,8 @@ def test_design_is_discrete_at_the_sample_rate(c31) -> None:
         (design_hinf, "Q", -0.1),
         (design_hinf_robust, "uncertainty", 1.5),
         (design_hinf_robust, "R", -2.0),
+        (design_hinf_robust, "M_u", 0.5),
+        (design_hinf_robust, "f_u", 0.0),
     ],
 )
 def test_bad_weights_raise_design_error_naming_parameter(fn, key, value) -> None:

@@ -1,38 +1,51 @@
 """VCO-based H-infinity controllers: nominal (Controller#3.1) and robust (Controller#3.2).
 
-Both are designed on the nominal design plant (2.8) measuring y = xv'' (2.31), (2.36)-(2.37),
-with the exogenous inputs w (VCO disturbance force, (2.7)) and a sensor noise n on y
-(y = xv'' + sigma n) and the performance outputs z = [q_v xv'; R u (3.15); Q y_a (3.14)].
+Both are designed on the nominal design plant (2.8) alone (actuator of Table 2.1 + VCO of
+Table 2.2, never a structure), measuring the VCO acceleration y = xv'' (2.31), (2.36)-(2.37).
 
-* kind "hinf" (#3.1): no uncertainty model.  Its weights are not in the thesis; chosen:
-  q_v = 1e4 (cheap VCO-velocity performance: the result does not change for q_v >= 1e4),
-  R = 1, sigma = 4 (the noise level sets the loop gain; 4 gives ~ -31 dB at the 146 Hz
-  peak of the Table 3.1 SDOF, the thesis's figure).  Q = 0.
-* kind "hinf-robust" (#3.2): Fig. 3.2.  In addition, y_a = y - w_e (3.11) is what the
-  controller measures, and z_w = [W1 y_a; W2 y_a] (3.12)-(3.13) with W1, W2 of (3.5)-(3.8)
-  at k_e = c_e = 50 % (3.1)-(3.2).  By (3.3), ||T_{z_w w_e}||_inf < 1/sqrt(2) would
-  guarantee stability for all |Delta_k|, |Delta_c| <= 1 (small gain, ||Delta||_2 <= sqrt(2)).
-  Defaults q_v = 1e4, R = 1, sigma = 0 (w_e itself is then the measurement noise), Q = 0.
-  Known limits (see tests): ~-18 dB on the Table 3.1 SDOF, stable at all +-50 % corners,
-  but ||T_{z_w w_e}|| ~ 16 (no small-gain certificate) and SB10AD's central controller
-  does not attain its own gamma (1.62 claimed, 188 verified): meta["gamma_attained"].
+Generalized plant (our weights; the thesis's Q = 0.32, R = 1.4e4 are not used, see below):
 
-Why not the thesis's Q = 0.32, R = 1.4e4 with w_d alone (Fig. 3.2 as printed)?  In (2.8)
-the in-band response is quasi-static (xv ~ x1, y/u ~ -s^2/kv ~ 1 at 146 Hz) while y has the
-1/mv = 1e5 feedthrough; with those weights the optimum is set above 10 kHz and the
-controller is ~0 in band (|K(146 Hz)| ~ 5e-3, +3.6 dB on the SDOF: see tests).  The noise
-input n is the missing ingredient: without it the optimum cancels w through the 1/mv
-feedthrough instead of damping the VCO.
+* exogenous inputs  [w, n (, w_e)]: w the VCO disturbance force (2.7), n a sensor noise with
+  y_meas = y_a + sigma n, and for #3.2 the uncertainty signal w_e of Fig. 3.2;
+* performance outputs [q_v xv', R W_u(s) u (, W1 y_a, W2 y_a) (, Q y_a)];
+* measurement y_meas; y_a = y - w_e (3.11) is the (noise-free) acceleration of the
+  uncertain actuator + VCO, so n does not pass through W1, W2 (the uncertainty acts on the
+  physical motion, the noise is added by the sensor).
 
-W(s) is realised on the nominal plant's own state matrix: from (2.3)-(2.4),
-((m0 + mv) s^2 + kv) / W_den(s) = (X0 - Xv)/U, so W2 = k_e (x0 - xv)/u and
-W1 = c_e (x0' - xv')/u: A_W = A_va, B_W = B_va2, C_W = [[0, 0, -c_e, c_e], [-k_e, k_e, 0, 0]],
-driven by y_a.  This avoids the ill-conditioned companion form of the quartic (3.6).
+kind "hinf" (#3.1): q_v = 1e4, R = 1, sigma = 3.8, W_u = 1, no uncertainty channel.  sigma
+sets the loop gain; 3.8 gives the thesis's -31.3 dB at the 146 Hz peak of the Table 3.1 SDOF
+(4.0 gives -31.1 dB).  This is the natural maximal-nominal-performance design: it notches
+the nominal actuator resonance and is therefore fragile to k0/c0 errors.  On the SDOF rig
+it is stable at the +-50 % corners but with no margin: unstable from ErC = -66 % at
+ErK = +50 %, ErC = -52 % at ErK = -50 %, ErK = +67 % at ErC = -50 %; on its own design
+plant (2.8) with k0, c0 +-50 % it has unstable members (see the tests).
 
-Synthesis: python-control ``hinfsyn`` (slycot SB10AD, central controller) on the
-time-scaled, state-balanced plant (lmi.scale_plant); Dyu = -1/mv is designed out
-(y - Dyu u) and absorbed back.  The closed-loop H-infinity norm is then recomputed in the
-original coordinates by a frequency sweep (lmi.hinf_norm).  Discretisation: ZOH (lmi.zoh).
+kind "hinf-robust" (#3.2): Fig. 3.2.  As #3.1 plus the uncertainty channel w_e -> [W1 y_a;
+W2 y_a] of (3.5)-(3.8) at k_e = c_e = 50 % (3.1)-(3.2), and a control-effort weight rising
+below the band, W_u(s) = (s + w_u) / (s + w_u / M_u): the uncertain actuator's resonance
+lies anywhere in sqrt(k0 (1 -+ k_e/k0) / m0) = 14.8 .. 25.6 Hz, so the controller must not
+rely on it (low gain there); f_u = 2 x the upper edge = 51.3 Hz (~ the band's lower edge,
+from the actuator model only), M_u = 100.  In our formulation this weight, not the W1/W2
+channel, is what makes #3.2 robust: the uncertainty channel's closed-loop norm stays near
+||W||_inf ~ 11.7 (the feedback-type representation has |W(j w_a)| ~ 11 at the nominal
+actuator resonance even with K = 0), so the unstructured small-gain test (< 1/sqrt(2)) is
+not met; with all other weights at 0.1, SB10AD's optimum for it is still ~1.6.  What is
+certified instead is the real-parametric robust stability of the design-plant family
+(Delta_k, Delta_c real in [-1, 1], Fig. 3.2 with real Delta), by the exact rank-one
+zero-exclusion test (lmi.real_parametric_margin): margin 1.16, i.e. k0, c0 within +-58 %.
+
+Synthesis: slycot SB10AD on the time-scaled, state-balanced plant (lmi.scale_plant) with
+Dyu = -1/mv designed out (y - Dyu u) and absorbed back.  SB10AD's own bisection (job 3)
+gives gamma_opt; the central controller is then computed at gamma = 1.1 gamma_opt (job 4),
+which is well conditioned, and accepted only if the closed loop is stable with its
+H-infinity norm <= gamma, recomputed in the original coordinates by a frequency sweep of
+the LFT of the plant and controller FRFs (lmi.hinf_norm); otherwise gamma is raised.
+Discretisation: ZOH (lmi.zoh; Tustin maps the 1e5 rad/s controller poles near z = -1).
+
+Why not the thesis's Q = 0.32, R = 1.4e4 with w_d alone?  In (2.8) the in-band response is
+quasi-static (y/u ~ -s^2/kv) while y has the 1/mv = 1e5 feedthrough; with those weights the
+optimum is set above 10 kHz and the controller is ~0 in band.  Without the sensor noise the
+optimum cancels w through the 1/mv feedthrough instead of damping the VCO.
 """
 
 from __future__ import annotations
@@ -41,8 +54,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import control as ct
 import numpy as np
+import slycot
 
 from vco_cosim.control.base import DiscreteStateSpaceController
 from vco_cosim.control.design import register, reject_unknown, take_band, take_float
@@ -53,6 +66,7 @@ from vco_cosim.control.lmi import (
     absorb_dyu,
     hinf_norm,
     lft_gains,
+    real_parametric_margin,
     scale_plant,
     unscale_controller,
     zoh,
@@ -61,27 +75,41 @@ from vco_cosim.errors import DesignError
 from vco_cosim.vco.model import design_plant
 from vco_cosim.vco.params import ActuatorParams, VCOParams
 
-NOMINAL_DEFAULTS: dict[str, float] = {"q_v": 1.0e4, "R": 1.0, "sigma": 4.0, "Q": 0.0}
+NOMINAL_DEFAULTS: dict[str, float] = {"q_v": 1.0e4, "R": 1.0, "sigma": 3.8, "Q": 0.0}
 ROBUST_DEFAULTS: dict[str, float] = {
     "q_v": 1.0e4,
     "R": 1.0,
-    "sigma": 0.0,
+    "sigma": 3.8,
     "Q": 0.0,
+    "M_u": 100.0,
     "uncertainty": 0.5,
 }
+#: f_u default: this factor times the highest resonance of the uncertain actuator [Hz].
+F_U_FACTOR = 2.0
+#: gamma requested from SB10AD's central formula, relative to its gamma_opt estimate.
+BACKOFF = 1.1
+#: Rows of z holding [W1 y_a, W2 y_a] and the column of w_e, when present.
+ROBUST_ROWS = [2, 3]
+WE_COL = 2
 
 
 @dataclass(frozen=True)
 class HinfDesign:
-    """Continuous controller, generalized plant, synthesis bound and verified norm."""
+    """Continuous controller, generalized plant, gamma (estimate, requested), verified norms."""
 
     K: StateSpace
     plant: GeneralizedPlant
+    gamma_opt: float
     gamma: float
     hinf: float
     hinf_freq_hz: float
     poles: np.ndarray
-    robust_channel_hinf: float | None = None
+    robust: dict[str, float] | None = None
+
+
+def default_f_u(actuator: ActuatorParams, uncertainty: float) -> float:
+    """F_U_FACTOR x the uncertain actuator's highest resonance sqrt(k0 (1 + u) / m0) [Hz]."""
+    return F_U_FACTOR * math.sqrt(actuator.k0 * (1 + uncertainty) / actuator.m0) / (2 * math.pi)
 
 
 def hinf_plant(
@@ -90,64 +118,112 @@ def hinf_plant(
     weights: dict[str, float],
     uncertainty: float | None = None,
 ) -> GeneralizedPlant:
-    """Inputs [w, n (, w_e)], outputs [q_v xv', R u, (W1 y_a, W2 y_a,) (Q y_a)], y_a."""
+    """Inputs [w, n (, w_e)], outputs [q_v xv', R W_u u, (W1 y_a, W2 y_a,) (Q y_a)], y_meas.
+
+    States [x_va (, x_W) (, x_u)].  W(s) (3.5) is realised on the nominal plant's own state
+    matrix: from (2.3)-(2.4), ((m0 + mv) s^2 + kv) / W_den(s) = (X0 - Xv) / U, hence
+    W2 = k_e (x0 - xv) / u and W1 = c_e (x0' - xv') / u with A_W = A_va, B_W = B_va2, driven
+    by y_a (no ill-conditioned companion form of the quartic (3.6)).  W_u(s) = (s + w_u) /
+    (s + w_u / M_u) if weights["f_u"] > 0, else 1.
+    """
     p = design_plant(actuator, vco)
     sig, q, q_v, r = weights["sigma"], weights["Q"], weights["q_v"], weights["R"]
+    f_u, m_u = weights.get("f_u", 0.0), weights.get("M_u", 1.0)
     unc = uncertainty is not None
-    dsc = weights.get("d_scale", 1.0)
-    cols = [p.Dw] + ([sig] if sig > 0 else []) + ([-dsc] if unc else [])
-    dyw = np.array([cols])
-    nw = dyw.shape[1]
-    a, bw = p.A, np.hstack([p.B1, np.zeros((4, nw - 1))])
-    bu, cy = p.B2, p.Cy
-    cz = np.zeros((2, 4))
-    cz[0, 2] = q_v
-    dzu = np.array([[0.0], [r]])
+    nw = 3 if unc else 2
+    ya_w = np.zeros((1, nw))  # y_a = Cy x_va + ya_w [w, n, w_e] + Du u (noise-free)
+    ya_w[0, 0] = p.Dw
     if unc:
-        a = np.block([[p.A, np.zeros((4, 4))], [p.B2 @ p.Cy, p.A]])
-        bw = np.vstack([bw, p.B2 @ dyw])
-        bu = np.vstack([p.B2, p.B2 * p.Du])
-        cy = np.hstack([p.Cy, np.zeros((1, 4))])
+        ya_w[0, WE_COL] = -1.0
+    dyw = ya_w.copy()
+    dyw[0, 1] = sig
+    nx = 4 + (4 if unc else 0) + (1 if f_u > 0 else 0)
+    a = np.zeros((nx, nx))
+    bw, bu = np.zeros((nx, nw)), np.zeros((nx, 1))
+    a[:4, :4], bw[:4, :1], bu[:4] = p.A, p.B1, p.B2
+    cy = np.zeros((1, nx))
+    cy[0, :4] = p.Cy[0]
+    rows: list[tuple[np.ndarray, np.ndarray, float]] = []  # (Cz row, Dzw row, Dzu)
+    cv = np.zeros(nx)
+    cv[2] = q_v
+    rows.append((cv, np.zeros(nw), 0.0))
+    cu = np.zeros(nx)
+    if f_u > 0:
+        wu = 2 * math.pi * f_u
+        a[-1, -1] = -wu / m_u
+        bu[-1, 0] = 1.0
+        cu[-1] = r * (wu - wu / m_u)
+    rows.append((cu, np.zeros(nw), r))
+    if unc:
+        a[4:8, :4] = p.B2 @ p.Cy
+        a[4:8, 4:8] = p.A
+        bw[4:8] = p.B2 @ ya_w
+        bu[4:8] = p.B2 * p.Du
         ke, ce = uncertainty * actuator.k0, uncertainty * actuator.c0
-        cw = np.array([[0.0, 0.0, -ce, ce], [-ke, ke, 0.0, 0.0]]) / dsc
-        cz = np.vstack([np.hstack([cz, np.zeros((2, 4))]), np.hstack([np.zeros((2, 4)), cw])])
-        dzu = np.vstack([dzu, np.zeros((2, 1))])
-    dzw = np.zeros((cz.shape[0], nw))
+        for c4 in ([0.0, 0.0, -ce, ce], [-ke, ke, 0.0, 0.0]):
+            cw = np.zeros(nx)
+            cw[4:8] = c4
+            rows.append((cw, np.zeros(nw), 0.0))
     if q > 0:
-        cz, dzw = np.vstack([cz, q * cy]), np.vstack([dzw, q * dyw])
-        dzu = np.vstack([dzu, [[q * p.Du]]])
+        rows.append((q * cy[0], q * ya_w[0], q * p.Du))
+    cz = np.array([c for c, _, _ in rows])
+    dzw = np.array([d for _, d, _ in rows])
+    dzu = np.array([[u] for _, _, u in rows])
     return GeneralizedPlant(a, bw, bu, cz, dzw, dzu, cy, dyw, np.array([[p.Du]]))
 
 
-def hinf_controller(g: GeneralizedPlant) -> tuple[StateSpace, float]:
-    """Central H-infinity controller (hinfsyn on the scaled plant), in original units."""
+def _sb10ad(gs: GeneralizedPlant, gamma: float, job: int) -> tuple[float, StateSpace]:
+    b = np.hstack([gs.Bw, gs.Bu])
+    c = np.vstack([gs.Cz, gs.Cy])
+    d = np.block([[gs.Dzw, gs.Dzu], [gs.Dyw, gs.Dyu]])
+    n, m, nz = gs.A.shape[0], b.shape[1], c.shape[0]
+    out = slycot.sb10ad(n, m, nz, 1, 1, gamma, gs.A, b, c, d, job=job)
+    return float(out[0]), StateSpace(*(np.atleast_2d(np.asarray(x, float)) for x in out[1:5]))
+
+
+def hinf_controller(g: GeneralizedPlant) -> tuple[StateSpace, float, float, float, float]:
+    """Central controller at gamma >= BACKOFF gamma_opt whose verified norm is <= gamma.
+
+    Returns (K in original units, gamma_opt (SB10AD estimate), gamma requested, verified
+    closed-loop H-infinity norm, its frequency [rad/s]).
+    """
     g0 = GeneralizedPlant(**{**g.__dict__, "Dyu": np.zeros((1, 1))})
     gs, sc = scale_plant(g0, OMEGA_SCALE, np.ones(g.Bw.shape[1]), np.ones(g.Cz.shape[0]))
-    big = ct.ss(
-        gs.A,
-        np.hstack([gs.Bw, gs.Bu]),
-        np.vstack([gs.Cz, gs.Cy]),
-        np.block([[gs.Dzw, gs.Dzu], [gs.Dyw, gs.Dyu]]),
-    )
     try:
-        kc, _, gam, _ = ct.hinfsyn(big, 1, 1)
+        gopt, _ = _sb10ad(gs, 1.0e6, 3)
     except Exception as exc:  # slycot raises several error types on infeasibility
         raise DesignError(f"H-infinity synthesis failed: {exc}") from exc
-    ks = StateSpace(*(np.atleast_2d(np.asarray(m, float)) for m in (kc.A, kc.B, kc.C, kc.D)))
-    return absorb_dyu(unscale_controller(ks, sc), g.Dyu), float(gam)
+    gam, last = BACKOFF * gopt, "no attempt"
+    for _ in range(20):
+        try:
+            _, ks = _sb10ad(gs, gam, 4)
+        except Exception as exc:
+            last = f"SB10AD at gamma = {gam:.4g}: {exc}"
+            gam *= 1.5
+            continue
+        k = absorb_dyu(unscale_controller(ks, sc), g.Dyu)
+        cl = g.closed_loop(k)
+        if np.all(cl.poles.real < 0):
+            hn, wpk = hinf_norm(cl, gains=lft_gains(g, k))
+            if hn <= gam * (1 + 1e-6):
+                return k, gopt, gam, hn, wpk
+            last = f"gamma = {gam:.4g} requested, {hn:.4g} verified"
+        else:
+            last = f"gamma = {gam:.4g}: the closed loop on (2.8) is not stable"
+        gam *= 1.5
+    raise DesignError(f"H-infinity synthesis: no verified controller ({last})")
 
 
-def hinf_design(g: GeneralizedPlant, robust_rows: list[int] | None = None) -> HinfDesign:
+def hinf_design(g: GeneralizedPlant, robust: bool = False) -> HinfDesign:
     """Synthesise and verify: stable closed loop and its H-infinity norm in original units."""
-    k, gam = hinf_controller(g)
+    k, gopt, gam, hn, wpk = hinf_controller(g)
     cl = g.closed_loop(k)
-    if not np.all(cl.poles.real < 0):
-        raise DesignError("H-infinity synthesis: the closed loop on (2.8) is not stable")
-    hinf, w = hinf_norm(cl, gains=lft_gains(g, k))
     rob = None
-    if robust_rows:
-        rob = hinf_norm(cl, gains=lft_gains(g, k, slice(-1, None), robust_rows))[0]
-    return HinfDesign(k, g, gam, hinf, w / (2 * math.pi), cl.poles, rob)
+    if robust:
+        t_we = lft_gains(g, k, slice(WE_COL, WE_COL + 1), ROBUST_ROWS)
+        rob = {"uncertainty_channel_hinf": hinf_norm(cl, gains=t_we)[0]}
+        rob.update(real_parametric_margin(g, k, WE_COL, ROBUST_ROWS))
+    return HinfDesign(k, g, gopt, gam, hn, wpk / (2 * math.pi), cl.poles, rob)
 
 
 @register("hinf")
@@ -167,28 +243,30 @@ def design_hinf(
 def design_hinf_robust(
     params: dict[str, Any], sample_time: float, actuator: ActuatorParams, vco: VCOParams
 ) -> DiscreteStateSpaceController:
-    """Kind "hinf-robust" (Controller#3.2, Fig. 3.2): as "hinf" plus uncertainty (k_e/k0)."""
+    """Kind "hinf-robust" (Controller#3.2, Fig. 3.2): as "hinf" plus uncertainty (k_e/k0,
+    < 1), the effort weight's corner f_u [Hz] (default 1.5 x the uncertain actuator's
+    highest resonance) and low-frequency gain M_u (> 1)."""
     p = dict(params)
     w = _weights(p, ROBUST_DEFAULTS)
     unc = take_float(p, "uncertainty", ROBUST_DEFAULTS["uncertainty"])
     if unc >= 1.0:
         raise DesignError(f"parameter 'uncertainty' must be < 1 (k_e < k0), got {unc!r}")
+    w["f_u"] = take_float(p, "f_u", default_f_u(actuator, unc))
+    w["M_u"] = take_float(p, "M_u", ROBUST_DEFAULTS["M_u"])
+    if w["M_u"] < 1.0:
+        raise DesignError(f"parameter 'M_u' must be >= 1, got {w['M_u']!r}")
     take_band(p)
     reject_unknown(p, "hinf-robust")
-    g = hinf_plant(actuator, vco, w, unc)
-    d = hinf_design(g, robust_rows=[2, 3])
+    d = hinf_design(hinf_plant(actuator, vco, w, unc), robust=True)
     return _block(d, w, sample_time, actuator, vco, "hinf-robust", unc)
 
 
 def _weights(p: dict[str, Any], defaults: dict[str, float]) -> dict[str, float]:
-    w = {k: take_float(p, k, defaults[k]) for k in ("q_v", "R")}
-    for key in ("sigma", "Q"):
-        q = p.pop(key, defaults[key])
-        if isinstance(q, bool) or not isinstance(q, int | float) or not math.isfinite(q) or q < 0:
-            raise DesignError(f"parameter {key!r} must be a finite number >= 0, got {q!r}")
-        w[key] = float(q)
-    if w["sigma"] == 0 and "uncertainty" not in defaults:
-        raise DesignError("parameter 'sigma' must be > 0 without an uncertainty channel")
+    w = {k: take_float(p, k, defaults[k]) for k in ("q_v", "R", "sigma")}
+    q = p.pop("Q", defaults["Q"])
+    if isinstance(q, bool) or not isinstance(q, int | float) or not math.isfinite(q) or q < 0:
+        raise DesignError(f"parameter 'Q' must be a finite number >= 0, got {q!r}")
+    w["Q"] = float(q)
     return w
 
 
@@ -204,14 +282,18 @@ def _block(
     kd = zoh(d.K, ts)
     meta = design_meta(d.K, kd, d.plant, ts, actuator, vco)
     meta.update(
-        method="H-infinity output feedback (central, hinfsyn/SB10AD) on the scaled plant",
+        method=(
+            "H-infinity output feedback, SB10AD central controller at 1.1 gamma_opt on the "
+            "scaled plant, norm verified in original coordinates"
+        ),
         weights=w,
         uncertainty=unc,
-        gamma_synthesis=d.gamma,
-        gamma_attained=bool(d.hinf <= 1.02 * d.gamma),
+        gamma_opt_estimate=d.gamma_opt,
+        gamma_requested=d.gamma,
+        gamma_attained=bool(d.hinf <= d.gamma * (1 + 1e-6)),
         hinf_norm=d.hinf,
         hinf_peak_hz=d.hinf_freq_hz,
-        robust_channel_hinf=d.robust_channel_hinf,
+        robustness=d.robust,
         closed_loop_poles=_poles(d.poles),
     )
     return DiscreteStateSpaceController(kd.A, kd.B, kd.C, kd.D, ts, meta, kind)

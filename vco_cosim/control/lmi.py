@@ -336,10 +336,10 @@ def hinf_norm(
     return best
 
 
-def lft_gains(g: GeneralizedPlant, k: StateSpace, cols: slice = slice(None), rows=None):
-    """w -> ||F_l(G, K)(j w)||_2 from the FRFs of G and K separately (each well conditioned;
-    the closed-loop realisation spans 1e2..1e11 rad/s and loses ~1e-5 in a direct solve)."""
-    rows = slice(None) if rows is None else rows
+def lft_frf(g: GeneralizedPlant, k: StateSpace, w: Array) -> NDArray[np.complex128]:
+    """F_l(G, K)(j w), shape (len(w), nz, nw), from the FRFs of G and K separately (each well
+    conditioned; the closed-loop realisation spans 1e2..1e11 rad/s and loses ~1e-5 in a direct
+    solve)."""
     gz = StateSpace(
         g.A,
         np.hstack([g.Bw, g.Bu]),
@@ -347,16 +347,83 @@ def lft_gains(g: GeneralizedPlant, k: StateSpace, cols: slice = slice(None), row
         np.block([[g.Dzw, g.Dzu], [g.Dyw, g.Dyu]]),
     )
     nw, nz = g.Bw.shape[1], g.Cz.shape[0]
+    out = np.empty((len(w), nz, nw), complex)
+    for i, (h, kk) in enumerate(zip(gz.freqresp(w), k.freqresp(w), strict=True)):
+        g11, g12, g21, g22 = h[:nz, :nw], h[:nz, nw:], h[nz:, :nw], h[nz:, nw:]
+        out[i] = g11 + g12 @ kk @ np.linalg.solve(np.eye(g22.shape[0]) - g22 @ kk, g21)
+    return out
+
+
+def lft_gains(g: GeneralizedPlant, k: StateSpace, cols: slice = slice(None), rows=None):
+    """w -> ||F_l(G, K)(j w)[rows, cols]||_2 (see lft_frf)."""
+    rows = slice(None) if rows is None else rows
 
     def gains(w: Array) -> Array:
-        out = np.empty(len(w))
-        for i, (h, kk) in enumerate(zip(gz.freqresp(w), k.freqresp(w), strict=True)):
-            g11, g12, g21, g22 = h[:nz, :nw], h[:nz, nw:], h[nz:, :nw], h[nz:, nw:]
-            t = g11 + g12 @ kk @ np.linalg.solve(np.eye(g22.shape[0]) - g22 @ kk, g21)
-            out[i] = np.linalg.norm(t[rows][:, cols], 2)
-        return out
+        t = lft_frf(g, k, np.asarray(w, float))
+        return np.array([np.linalg.norm(ti[rows][:, cols], 2) for ti in t])
 
     return gains
+
+
+def real_parametric_margin(
+    g: GeneralizedPlant,
+    k: StateSpace,
+    col: int,
+    rows: list[int],
+    *,
+    points: int = 20000,
+    w_range: tuple[float, float] = (1e-1, 1e9),
+) -> dict[str, float]:
+    """Robust-stability margins of the loop w_e = (d_1 z_1 + d_2 z_2), z = T w_e (Fig. 3.2).
+
+    T = [T1; T2] is the closed-loop FRF from input ``col`` to outputs ``rows`` (original
+    coordinates).  The loop is singular at j w iff d_1 T1 + d_2 T2 = 1, so (zero exclusion,
+    nominal loop stable, T proper):
+
+    * ``small_gain``: ||T||_inf; < 1/sqrt(2) certifies every complex row [d_1, d_2] with
+      ||[d_1, d_2]||_2 <= sqrt(2) (the unstructured test of the thesis);
+    * ``complex_peak``: sup_w |T1| + |T2| (exact mu for two independent complex scalars);
+      < 1 certifies |d_i| <= 1 complex;
+    * ``real_margin``: min over w of the smallest max(|d_1|, |d_2|) over real d solving the
+      2x2 system above (exact rank-one real mu); > 1 certifies every real d in the box
+      [-1, 1]^2 - here (Delta_c, Delta_k) of (3.1)-(3.2).  Evaluated on a log grid of
+      ``points`` frequencies plus w = 0, refined around the minimum.
+    """
+
+    def k_of(t: NDArray[np.complex128]) -> Array:
+        t1, t2 = t[:, 0], t[:, 1]
+        det = t1.real * t2.imag - t2.real * t1.imag
+        scale = np.abs(t1) * np.abs(t2) + 1e-300
+        out = np.full(t1.shape, np.inf)
+        ok = np.abs(det) > 1e-12 * scale
+        d1 = np.where(ok, t2.imag / np.where(ok, det, 1.0), 0.0)
+        d2 = np.where(ok, -t1.imag / np.where(ok, det, 1.0), 0.0)
+        out[ok] = np.maximum(np.abs(d1), np.abs(d2))[ok]
+        # parallel T1, T2: a solution needs both real (up to rounding); min |d|_inf on the line
+        real = ~ok & (np.abs(t1.imag) + np.abs(t2.imag) <= 1e-9 * (np.abs(t1) + np.abs(t2)))
+        s = np.abs(t1.real) + np.abs(t2.real)
+        out[real] = np.where(s[real] > 0, 1.0 / np.maximum(s[real], 1e-300), np.inf)
+        return out
+
+    def tfrf(w: Array) -> NDArray[np.complex128]:
+        return lft_frf(g, k, w)[:, rows, col]
+
+    w = np.concatenate([[0.0], np.geomspace(*w_range, points)])
+    t = tfrf(w)
+    kk = k_of(t)
+    i = int(np.argmin(kk))
+    lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
+    wf = np.linspace(lo, hi, 2001)
+    kf = k_of(tfrf(wf))
+    j = int(np.argmin(kf))
+    real_margin, w_real = (kf[j], wf[j]) if kf[j] < kk[i] else (kk[i], w[i])
+    mag = np.abs(t)
+    return {
+        "small_gain": float(np.max(np.linalg.norm(mag, axis=1))),
+        "complex_peak": float(np.max(mag.sum(axis=1))),
+        "real_margin": float(real_margin),
+        "real_margin_freq_hz": float(w_real / (2 * np.pi)),
+    }
 
 
 def _gains(sys: StateSpace, w: Array) -> Array:
