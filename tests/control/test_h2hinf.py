@@ -15,8 +15,7 @@ import pytest
 import rig_model as rm
 
 from vco_cosim.control.h2hinf import MAX_POLE_RAD_S, design_h2hinf, h2hinf_plant, mixed_h2hinf
-from vco_cosim.control.h2hinf_weights import GeneralizedPlant, mixed_synthesis
-from vco_cosim.control.lmi import StateSpace, h2_norm
+from vco_cosim.control.lmi import GeneralizedPlant, StateSpace, h2_norm, mixed_synthesis
 from vco_cosim.errors import DesignError
 from vco_cosim.vco import ActuatorParams, VCOParams
 

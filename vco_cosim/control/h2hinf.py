@@ -3,7 +3,7 @@
 Generalized plant G (2.21)-(2.37) on x_G = x_va (2.9): z2 = sqrt(W2) xv' (2.30),
 z_inf = sqrt(W_inf) u (2.33), y = xv'' with D_G1y = 1/mv, D_G2y = -1/mv (2.31), (2.36)-(2.37).
 (2.38) is solved with the common-Lyapunov change-of-variables LMIs (Scherer, Gahinet,
-Chilali 1997; frozen copy in h2hinf_weights.py) on a time-scaled, state-balanced copy of G;
+Chilali 1997; vco_cosim.control.lmi) on a time-scaled, state-balanced copy of G;
 D_G2y is handled by designing for y - D_G2y u and absorbing it afterwards. The result is
 checked in original coordinates: closed-loop poles, ||T_z2w||_2 from the Gramian,
 ||T_zinf w||_inf by a frequency sweep of the LFT (lmi.h2_norm, lmi.hinf_norm).
@@ -39,17 +39,19 @@ import numpy as np
 
 from vco_cosim.control.base import DiscreteStateSpaceController
 from vco_cosim.control.design import register, reject_unknown, take_band, take_float
-from vco_cosim.control.h2hinf_weights import (
+from vco_cosim.control.lmi import (
     GeneralizedPlant,
     StateSpace,
     absorb_dyu,
+    h2_norm,
+    hinf_norm,
+    lft_gains,
     mixed_synthesis,
     sampled_loop_radius,
     scale_plant,
     unscale_controller,
     zoh,
 )
-from vco_cosim.control.lmi import h2_norm, hinf_norm, lft_gains
 from vco_cosim.errors import DesignError
 from vco_cosim.vco.model import design_plant
 from vco_cosim.vco.params import ActuatorParams, VCOParams

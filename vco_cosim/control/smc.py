@@ -13,6 +13,29 @@ sigma = S x, on the state estimate of C's Kalman filter (kalman.py, discretised 
 estimator.DiscreteKalmanEstimator, exact ZOH in the held force).  The estimate x_hat_k
 uses y up to y_{k-1}, so u_k = f(x_hat_k) has no algebraic loop; then the filter takes
 (y_k, u_k).  Reachability (3.49): ||S|| {sqrt(2 (1/mv^2 + 1/m0^2)(k_e^2 + c_e^2)) + kv/mv} < k''.
+With Table 3.4 and k_e, c_e = 50 % of k0, c0: ||S|| = 8.25e-12, the bracket is
+2.49e8 + 7.0e10 s^-2, so the left side is 0.580 < k'' = 10.
+
+Why the estimator's noise ratio is not the LQR's (DEFAULT_NOISE_RATIO = 1e-4).  In the loop
+the equivalent control (3.44) is u_l = kv xv - k0 (xv - x0) - c0 (dxv - dx0) on x_hat: it
+cancels the nominal actuator suspension in the proof-mass equation (m0 x0'' = kv xv) and
+puts the VCO stiffness kv = 7e5 N/m on the estimated displacement, i.e. on y integrated
+twice through the filter's drift poles.  The reaching term (3.56) cannot take over: with W
+of Table 3.4, sigma ~ 1e-14 << delta = 5e-5, so Tanh(sigma/delta) ~ 1e-10 (boundary layer
+everywhere) and u_nl is a state-norm-scaled linear feedback on sigma, ~100 s^-1 at
+unit-variance excitation, not a switching term.  With the LQR's ratio 1e-4 the drift poles
+sit at 13 Hz, below the 21 Hz actuator mode; the kv x_hat_v loop then has gain and lead
+there and, with the physical k0 50 % stiffer, turns the actuator mode unstable (sampled
+loop of u_l alone: |z| = 1.00042 at 23 Hz, +8.5 s^-1; the 2-DOF of Table 3.5 grows to a
+limit cycle, L 6x the passive one).  Rn/Qn = 1e-2 (SMC_NOISE_RATIO) puts the drift poles at
+42 Hz, above the actuator mode and below the band (first 2-DOF mode 47-58 Hz): the linear
+part keeps at most a slow drift (|z| - 1 <= 3.3e-4 at the corners, held by u_nl) and the law
+attenuates at all corners ErK, ErC = +-50 %.  The one-sample estimate x_hat_{k|k-1} is not
+the cause: a first-order-hold estimator that uses y_k (x_hat(t_k)) gives the same radii.
+Nor is the continuous law the wrong one to sample: the discrete equivalent control that
+holds S x_hat exactly (u from S x_hat_{k+1} = S x_hat_k on the estimator, S G_u = 2 S B2 Ts
+since the filter cancels the VCO's 1/mv feedthrough) keeps the proof mass still on
+sigma = 0 (S is ~ e4: sigma ~ 8.25e-12 dx0) and attenuates nothing (L ratio 1.01).
 """
 
 from __future__ import annotations
@@ -27,7 +50,7 @@ from numpy.typing import NDArray
 
 from vco_cosim.control.design import register, reject_unknown, take_band, take_float, take_floats
 from vco_cosim.control.estimator import DiscreteKalmanEstimator
-from vco_cosim.control.kalman import DEFAULT_NOISE_RATIO, kalman_gain
+from vco_cosim.control.kalman import kalman_gain
 from vco_cosim.control.riccati import state_scaling
 from vco_cosim.errors import DesignError, SimulationError
 from vco_cosim.vco.model import DesignPlant, design_plant
@@ -37,6 +60,9 @@ from vco_cosim.vco.params import ActuatorParams, VCOParams
 #: almost undamped 60 kHz pair (eig(A^11) = +-3.7e5 j, 0) and R = Q22 ~ 4e8 Q11, so the
 #: solution is conditioned ~1e10: double precision reaches ~4e-6 (Newton-refined).
 SURFACE_TOL = 1e-5
+
+#: Rn/Qn of the SMC's Kalman filter (module docstring): drift poles at 42 Hz.
+SMC_NOISE_RATIO = 1e-2
 
 #: Table 3.4.
 TABLE_3_4: dict[str, Any] = {
@@ -111,7 +137,13 @@ def _residual(a: NDArray, b: NDArray, q: NDArray, r: float, p: NDArray) -> float
 
 
 class SMCController:
-    """Discrete SMC block: sample_time, reset(), step(y) -> u, to_dict() (kind "smc")."""
+    """Discrete SMC block: sample_time, reset(), step(y) -> u, to_dict() (kind "smc").
+
+    ``step`` runs the estimator update and the law (3.55)-(3.56) on Python floats (about 3x
+    faster than the NumPy expressions in the master's per-sample loop); ``reference_step``
+    is the same sample in NumPy (``control`` + ``estimator.update``), kept as the
+    reference the fast path is tested against.
+    """
 
     def __init__(
         self,
@@ -129,6 +161,15 @@ class SMCController:
         self._s = surface.S[0].copy()
         self._sb = float((surface.S @ plant.B2)[0, 0])
         self._sa = (surface.S @ plant.A)[0] / self._sb
+        self._fast = (
+            tuple(tuple(float(v) for v in row) for row in estimator.Phi),
+            tuple(float(v) for v in estimator.G_y[:, 0]),
+            tuple(float(v) for v in estimator.G_u[:, 0]),
+            tuple(float(v) for v in self._s),
+            tuple(float(v) for v in self._sa),
+            self.law["k2"] / self._sb,
+        )
+        self._x = [0.0, 0.0, 0.0, 0.0]
 
     def control(self, x: NDArray[np.float64]) -> float:
         """(3.55)-(3.56) at state x."""
@@ -138,10 +179,35 @@ class SMCController:
         u_nl = -k2 / self._sb * abs(sigma) ** alpha * float(np.linalg.norm(x))
         return u_l + u_nl * math.tanh(sigma / delta)
 
+    @property
+    def estimate(self) -> NDArray[np.float64]:
+        """x_hat_k of the fast path (the state ``step`` uses for the next u)."""
+        return np.array(self._x)
+
     def reset(self) -> None:
         self.estimator.reset()
+        self._x = [0.0, 0.0, 0.0, 0.0]
 
     def step(self, y: float) -> float:
+        if not math.isfinite(y):
+            raise SimulationError(f"controller input y is not finite ({y!r})")
+        phi, gy, gu, s, sa, gain = self._fast
+        x0, x1, x2, x3 = self._x
+        sigma = s[0] * x0 + s[1] * x1 + s[2] * x2 + s[3] * x3
+        u_l = -(sa[0] * x0 + sa[1] * x1 + sa[2] * x2 + sa[3] * x3)
+        norm = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2 + x3 * x3)
+        law = self.law
+        u = u_l - gain * abs(sigma) ** law["alpha"] * norm * math.tanh(sigma / law["delta"])
+        if not math.isfinite(u):
+            raise SimulationError(f"SMC output not finite ({u!r}) for y={y!r}")
+        self._x = [
+            r[0] * x0 + r[1] * x1 + r[2] * x2 + r[3] * x3 + gy[i] * y + gu[i] * u
+            for i, r in enumerate(phi)
+        ]
+        return u
+
+    def reference_step(self, y: float) -> float:
+        """One sample in NumPy on ``self.estimator`` (its own state, reset by ``reset``)."""
         if not math.isfinite(y):
             raise SimulationError(f"controller input y is not finite ({y!r})")
         u = self.control(self.estimator.estimate)
@@ -169,7 +235,7 @@ def design_smc(
     if law["alpha"] >= 1.0:
         raise DesignError(f"parameter 'alpha' must lie in (0, 1), got {law['alpha']!r}")
     unc = take_float(p, "uncertainty", 0.5)
-    ratio = take_float(p, "noise_ratio", DEFAULT_NOISE_RATIO)
+    ratio = take_float(p, "noise_ratio", SMC_NOISE_RATIO)
     take_band(p)
     reject_unknown(p, "smc")
     plant = design_plant(actuator, vco)
