@@ -1,12 +1,17 @@
-"""Atomic output folders: results appear complete or not at all."""
+"""Shared pieces of the commands: the config arguments, atomic output folders and files."""
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from vco_cosim.cosim.config import RigConfig
 
 
 @contextlib.contextmanager
@@ -33,3 +38,22 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     tmp.write_text(text)
     tmp.replace(path)
     return path
+
+
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    """The rig configuration argument and ``--force`` (accept a VCO violating the band)."""
+    parser.add_argument("config", type=Path, help="rig configuration file (TOML, .ssd, .ssp)")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="design even if the VCO violates the band conditions (2.19)/(2.20) (warns)",
+    )
+
+
+def load_run_config(args: argparse.Namespace) -> RigConfig:
+    """The configuration named on the command line, with the ``--force`` run option."""
+    from vco_cosim.cosim.config import load_config
+
+    cfg = load_config(args.config)
+    cfg.force_vco = args.force
+    return cfg

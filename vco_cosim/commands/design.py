@@ -12,8 +12,7 @@ import argparse
 import json
 from pathlib import Path
 
-from vco_cosim.commands._output import atomic_write_text
-from vco_cosim.cosim.config import load_config
+from vco_cosim.commands._output import add_config_arguments, atomic_write_text, load_run_config
 from vco_cosim.cosim.rig import build_rig
 from vco_cosim.cosim.runner import design_from_config
 from vco_cosim.errors import DesignError
@@ -23,18 +22,12 @@ HELP = "design the configured controller and write controller.json"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("config", type=Path, help="rig configuration file (TOML)")
-    parser.add_argument(
-        "--force",
-        action="store_true",
-        help="design even if the VCO violates the band conditions (2.19)/(2.20) (warns)",
-    )
+    add_config_arguments(parser)
     parser.add_argument("--out", type=Path, required=True, help="controller.json to write")
 
 
 def run(args: argparse.Namespace) -> int:
-    cfg = load_config(args.config)
-    cfg.force_vco = args.force
+    cfg = load_run_config(args)
     with build_rig(cfg) as rig:
         controller = design_from_config(cfg, rig)
     if not hasattr(controller, "to_dict"):

@@ -16,20 +16,14 @@ from pathlib import Path
 import pandas as pd
 
 from vco_cosim.analysis.study import FrfStudy, frf_study
-from vco_cosim.commands._output import atomic_folder
-from vco_cosim.cosim.config import load_config
+from vco_cosim.commands._output import add_config_arguments, atomic_folder, load_run_config
 
 NAME = "frf"
 HELP = "frequency response disturbance -> acceleration, open and closed loop, with peaks"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("config", type=Path, help="rig configuration file (TOML)")
-    parser.add_argument(
-        "--force",
-        action="store_true",
-        help="design even if the VCO violates the band conditions (2.19)/(2.20) (warns)",
-    )
+    add_config_arguments(parser)
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument(
         "--method",
@@ -74,8 +68,7 @@ def write_study(study: FrfStudy, folder: Path, title: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    cfg = load_config(args.config)
-    cfg.force_vco = args.force
+    cfg = load_run_config(args)
     study = frf_study(cfg, args.method, simulate_too=not args.no_estimate)
     with atomic_folder(args.out) as tmp:
         write_study(study, tmp, args.config.stem)

@@ -18,7 +18,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from vco_cosim.cosim.config import load_config
+from vco_cosim.commands._output import add_config_arguments, load_run_config
 from vco_cosim.cosim.master import SimulationResult
 from vco_cosim.cosim.runner import run_config
 from vco_cosim.jsonutil import json_safe
@@ -29,12 +29,7 @@ EXIT_UNSTABLE = 3
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("config", type=Path, help="rig configuration file (TOML)")
-    parser.add_argument(
-        "--force",
-        action="store_true",
-        help="design even if the VCO violates the band conditions (2.19)/(2.20) (warns)",
-    )
+    add_config_arguments(parser)
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument(
         "--controller",
@@ -138,8 +133,7 @@ def _replace_dir(new: Path, target: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    cfg = load_config(args.config)
-    cfg.force_vco = args.force
+    cfg = load_run_config(args)
     controller = None
     if args.controller is not None:
         from vco_cosim.control.base import load_controller

@@ -27,7 +27,7 @@ OPEN_STYLE = dict(color="tab:blue", lw=1.0)
 CLOSED_STYLE = dict(color="tab:red", lw=1.0)
 
 
-def _save(fig: Figure, path: str | Path) -> Path:
+def save_png(fig: Figure, path: str | Path) -> Path:
     """Write ``fig`` as PNG to ``path`` atomically; returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -78,7 +78,7 @@ def plot_timeseries(
     ax_u.legend(loc="upper right")
     if title:
         fig.suptitle(title)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def _peak_rows(peaks: Any) -> list[tuple[float, float, float | None]]:
@@ -143,7 +143,7 @@ def plot_frf(
         _style(axes[1], "frequency [Hz]", "phase [deg]")
     if title:
         ax.set_title(title)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_index(
@@ -166,4 +166,4 @@ def plot_index(
     ax.legend(loc="upper right")
     if title:
         ax.set_title(title)
-    return _save(fig, path)
+    return save_png(fig, path)

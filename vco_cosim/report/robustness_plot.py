@@ -6,8 +6,6 @@ labelled "unstable". Written atomically (temporary file + rename), Agg canvas on
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +15,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
 from vco_cosim.analysis.robustness import RobustnessMap
+from vco_cosim.report.plots import save_png
 
 
 def _pivot(table: pd.DataFrame, column: str) -> tuple[np.ndarray, list, list]:
@@ -73,18 +72,4 @@ def plot_robustness_map(rmap: RobustnessMap, path: str | Path, title: str = "") 
         peak = column.split("@", 1)[1]
         _panel(ax, table, column, f"{peak} peak ({rmap.method})")
     fig.suptitle(title or f"Robustness map: {rmap.controller_kind}", fontsize=10)
-    return _save(fig, Path(path))
-
-
-def _save(fig: Figure, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".png", dir=path.parent, prefix=f".{path.stem}.")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png", dpi=120)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return save_png(fig, Path(path))
