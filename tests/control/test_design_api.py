@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import vco_cosim.control as control_pkg
+import vco_cosim.control.design as design
 from vco_cosim.control import (
     LQR_MANUAL,
     DiscreteStateSpaceController,
@@ -137,7 +138,11 @@ def test_vco_violating_2_20_is_refused() -> None:
         design_controller("lqr", {}, TS, vco=VCOParams(mv=1e-3, kv=1e4))
 
 
-def test_registering_a_kind() -> None:
+def test_registering_a_kind(monkeypatch) -> None:
+    # a private copy of the registry: the kind must not leak into other tests
+    # (the regression suite designs every registered kind)
+    monkeypatch.setattr(design, "_REGISTRY", dict(design._REGISTRY))
+
     @register("test-gain")
     def _design(params, sample_time, actuator, vco):
         return DiscreteStateSpaceController(
