@@ -19,7 +19,6 @@ import json
 import multiprocessing
 import os
 import sys
-import tempfile
 import traceback
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -30,6 +29,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from vco_cosim.atomic import atomic_path, write_text
 from vco_cosim.campaign.sweep import Sweep, apply_overrides, run_id
 from vco_cosim.errors import ConfigError, VcoCosimError
 from vco_cosim.jsonutil import json_safe
@@ -105,15 +105,7 @@ def execute_run(
 
 
 def _write_json_atomic(path: Path, doc: dict[str, Any]) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(doc, fh, indent=1, allow_nan=False)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_text(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
 
 
 def prepare_folder(sweep: Sweep, out: Path) -> Path:
@@ -176,14 +168,8 @@ def write_results(sweep: Sweep, out: Path) -> Path:
     """Rebuild DIR/results.csv from DIR/runs (atomically)."""
     table = results_table(sweep, out / "runs")
     path = out / "results.csv"
-    fd, tmp = tempfile.mkstemp(dir=out, prefix=".results.csv.", suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         table.to_csv(tmp, index=False)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path
 
 

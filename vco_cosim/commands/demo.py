@@ -15,7 +15,7 @@ from typing import Any
 
 from vco_cosim.analysis.peaks import peak_table
 from vco_cosim.analysis.study import frf_study
-from vco_cosim.commands._output import atomic_folder
+from vco_cosim.atomic import atomic_folder
 from vco_cosim.commands.frf import format_peaks, write_study
 from vco_cosim.cosim.config import RigConfig
 

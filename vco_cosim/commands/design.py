@@ -12,7 +12,8 @@ import argparse
 import json
 from pathlib import Path
 
-from vco_cosim.commands._output import add_config_arguments, atomic_write_text, load_run_config
+from vco_cosim.atomic import write_text
+from vco_cosim.commands._common import add_config_arguments, load_run_config
 from vco_cosim.cosim.rig import build_rig
 from vco_cosim.cosim.runner import design_from_config
 from vco_cosim.errors import DesignError
@@ -34,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
         raise DesignError(f"controller kind {cfg.controller.get('kind')!r} cannot be exported")
     doc = controller.to_dict()
     doc.setdefault("design", {})["band_hz"] = list(cfg.band)
-    atomic_write_text(args.out, json.dumps(doc, indent=2) + "\n")
+    write_text(args.out, json.dumps(doc, indent=2) + "\n")
     order = len(doc.get("A", []))
     print(f"{args.config}: {doc['kind']} controller, order {order}, Ts = {doc['sample_time']:g} s")
     print(f"written: {args.out}")

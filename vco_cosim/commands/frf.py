@@ -16,7 +16,8 @@ from pathlib import Path
 import pandas as pd
 
 from vco_cosim.analysis.study import FrfStudy, frf_study
-from vco_cosim.commands._output import add_config_arguments, atomic_folder, load_run_config
+from vco_cosim.atomic import atomic_folder
+from vco_cosim.commands._common import add_config_arguments, load_run_config
 
 NAME = "frf"
 HELP = "frequency response disturbance -> acceleration, open and closed loop, with peaks"

@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 from vco_cosim.analysis.robustness import DEFAULT_ERRORS_PCT, RobustnessMap, robustness_map
+from vco_cosim.atomic import write_text
 from vco_cosim.cosim.config import load_config
 
 NAME = "robustness"
@@ -59,14 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _write_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_text(path, text)
 
 
 def write_map(rmap: RobustnessMap, out: Path, config: Path) -> None:

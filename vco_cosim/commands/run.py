@@ -12,13 +12,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import shutil
 import sys
-import tempfile
 from pathlib import Path
 
-from vco_cosim.commands._output import add_config_arguments, load_run_config
+from vco_cosim.atomic import atomic_folder
+from vco_cosim.commands._common import add_config_arguments, load_run_config
 from vco_cosim.cosim.master import SimulationResult
 from vco_cosim.cosim.runner import run_config
 from vco_cosim.jsonutil import json_safe
@@ -96,40 +94,14 @@ def write_results(
     result: SimulationResult, out: Path, config_path: Path, raw: dict, plots: bool = True
 ) -> Path:
     """Write DIR atomically: build it in a temporary sibling, then rename it into place."""
-    out = out.resolve()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)
+    with atomic_folder(out) as tmp:
         # pandas writes the shortest repr of each float: exact round trip
         result.data.to_csv(tmp / "timeseries.csv", index=False)
         doc = summary_document(result, config_path, raw)
         (tmp / "summary.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
         if plots:
             write_plots(result, tmp)
-        _replace_dir(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
-
-
-def _replace_dir(new: Path, target: Path) -> None:
-    """Move ``new`` to ``target``; an existing ``target`` is replaced as a whole."""
-    if not target.exists():
-        os.rename(new, target)
-        return
-    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
-    os.rmdir(old)
-    os.rename(target, old)
-    try:
-        os.rename(new, target)
-    except BaseException:
-        os.rename(old, target)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
+    return out.resolve()
 
 
 def run(args: argparse.Namespace) -> int:

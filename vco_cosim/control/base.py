@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from vco_cosim.atomic import write_text
 from vco_cosim.errors import ConfigError, SimulationError
 
 
@@ -174,17 +173,7 @@ def controller_from_dict(data: dict[str, Any]) -> DiscreteStateSpaceController:
 
 def save_controller(controller: DiscreteStateSpaceController, path: str | Path) -> Path:
     """Write controller.json atomically (temp file + rename)."""
-    path = Path(path)
-    text = json.dumps(controller.to_dict(), indent=2)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_text(path, json.dumps(controller.to_dict(), indent=2) + "\n")
 
 
 def load_controller(path: str | Path) -> DiscreteStateSpaceController:

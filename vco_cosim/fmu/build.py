@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from vco_cosim.atomic import write_bytes
 from vco_cosim.errors import BuildError
 from vco_cosim.fmu import codegen
 from vco_cosim.fmu import manifest as mf
@@ -144,7 +145,7 @@ def build_one(
                 f"model {entry.name}: generated FMU fails validation: {'; '.join(problems)}"
             )
         target = out_dir / f"{entry.name}.fmu"
-        mf.write_atomic(target, data)
+        write_bytes(target, data)
     record = {
         "name": entry.name,
         "file": target.name,

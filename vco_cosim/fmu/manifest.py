@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from vco_cosim.atomic import write_bytes
 from vco_cosim.errors import BuildError
 
 MANIFEST_NAME = "manifest.json"
@@ -159,26 +158,11 @@ def read_fmu_manifest(folder: Path) -> dict[str, Any] | None:
     return data if isinstance(data, dict) else None
 
 
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file and ``os.replace``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def write_fmu_manifest(folder: Path, fmus: list[dict[str, Any]], presets: dict[str, Any]) -> Path:
     """Write ``manifest.json`` (FMU entries in build-manifest order, and the presets)."""
     data = {"fmus": fmus, "presets": presets}
     path = Path(folder) / MANIFEST_NAME
-    write_atomic(path, (json.dumps(data, indent=2, sort_keys=False) + "\n").encode())
+    write_bytes(path, (json.dumps(data, indent=2, sort_keys=False) + "\n").encode())
     return path
 
 

@@ -11,13 +11,12 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
+from vco_cosim.atomic import write_text
 from vco_cosim.errors import ConfigError
 
 MAGIC = "# vco-cosim regression reference"
@@ -35,25 +34,12 @@ def write_reference(path: Path, data: pd.DataFrame, meta: dict[str, Any]) -> boo
     text = "\n".join(lines) + "\n" + body
     if path.is_file() and _undated(path.read_text()) == _undated(text):
         return False
-    atomic_write_text(path, text)
+    write_text(path, text)
     return True
 
 
 def _undated(text: str) -> list[str]:
     return [line for line in text.splitlines() if not line.startswith("# created: ")]
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def read_reference(path: Path) -> tuple[pd.DataFrame, dict[str, Any]]:

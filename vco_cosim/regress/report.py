@@ -9,11 +9,9 @@ from __future__ import annotations
 
 import html
 import math
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
+from vco_cosim.atomic import atomic_folder
 from vco_cosim.regress.runner import CaseOutcome, SuiteOutcome
 from vco_cosim.regress.tube import SignalCheck
 
@@ -77,29 +75,11 @@ def summary_line(outcome: SuiteOutcome) -> str:
 def write_report(outcome: SuiteOutcome, folder: Path) -> Path:
     """Write report.md, report.html and plots/*.png into ``folder`` atomically."""
     folder = Path(folder).resolve()
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
-    try:
-        os.chmod(tmp, 0o755)
+    with atomic_folder(folder) as tmp:
         plots = _plots(outcome, tmp / "plots")
         (tmp / "report.md").write_text(markdown(outcome, plots))
         (tmp / "report.html").write_text(html_page(outcome, plots))
-        _replace_dir(tmp, folder)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return folder
-
-
-def _replace_dir(new: Path, target: Path) -> None:
-    if target.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
-        os.rmdir(old)
-        os.rename(target, old)
-        os.rename(new, target)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.rename(new, target)
 
 
 def _plot_name(case: str, signal: str) -> str:

@@ -7,8 +7,6 @@ half-written PNG.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -20,6 +18,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from vco_cosim.analysis.index import index_times
+from vco_cosim.atomic import atomic_path
 
 __all__ = ["plot_frf", "plot_index", "plot_timeseries"]
 
@@ -27,21 +26,12 @@ OPEN_STYLE = dict(color="tab:blue", lw=1.0)
 CLOSED_STYLE = dict(color="tab:red", lw=1.0)
 
 
-def save_png(fig: Figure, path: str | Path) -> Path:
+def save_png(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
     """Write ``fig`` as PNG to ``path`` atomically; returns the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     FigureCanvasAgg(fig)
-    fd, tmp = tempfile.mkstemp(suffix=".png", dir=path.parent, prefix=f".{path.stem}.")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png", dpi=120)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi)
+    return Path(path)
 
 
 def _style(ax: Axes, xlabel: str | None, ylabel: str) -> None:

@@ -246,7 +246,7 @@ def peak_rows(tuned_psi: np.ndarray, extra: dict | None = None) -> tuple[list[di
 def _plot_44(frf: dict[str, Any], path: Path) -> Path:
     from matplotlib.figure import Figure
 
-    from vco_cosim.tuning.rco import save_png
+    from vco_cosim.report.plots import save_png
 
     fig = Figure(figsize=(11, 4.2))
     axes = fig.subplots(1, 2)
@@ -432,7 +432,7 @@ def beyond_4_8(out_dir: Path, options: dict[str, Any]) -> Reproduction:
 def _plot_methods(curves: dict, target: float, path: Path) -> Path:
     from matplotlib.figure import Figure
 
-    from vco_cosim.tuning.rco import save_png
+    from vco_cosim.report.plots import save_png
 
     fig = Figure(figsize=(7, 4.2))
     ax = fig.subplots()

@@ -272,7 +272,7 @@ def plot_traces(traces: dict, path: Path) -> Path:
     """Figs. 5.3-5.7: L̂ (5.7) per 1000-sample interval against time, mean over trials."""
     from matplotlib.figure import Figure
 
-    from vco_cosim.tuning.rco import save_png
+    from vco_cosim.report.plots import save_png
 
     fig = Figure(figsize=(12, 6.5))
     axes = fig.subplots(2, 3).ravel()

@@ -28,10 +28,12 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
+from vco_cosim.atomic import atomic_path
 from vco_cosim.control.base import DiscreteStateSpaceController
 from vco_cosim.control.kalman import DEFAULT_NOISE_RATIO, kalman_gain
 from vco_cosim.control.lqr import discretize, lqg_compensator, lqr_gain
 from vco_cosim.errors import ConfigError, DesignError
+from vco_cosim.report.plots import save_png
 from vco_cosim.tuning.exact_loss import finite_horizon_expected_loss
 from vco_cosim.tuning.gains import TABLE_4_2, OfflineSettings, Parametrization
 from vco_cosim.tuning.linear_rig import LinearRig, limit_blas_threads, simulate_linear
@@ -290,9 +292,8 @@ def _row(trial: int, k: int, theta: np.ndarray, psi: np.ndarray, j: float, rec: 
 
 
 def _write_atomic(frame: pd.DataFrame, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    frame.to_csv(tmp, index=False)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        frame.to_csv(tmp, index=False)
 
 
 def _eval_seed(seed: int, trial: int, k: int) -> int:
@@ -505,22 +506,6 @@ def _drain(q: Any, bar: Any, queue_mod: Any, timeout: float) -> None:
 
 
 # --------------------------------------------------------------------------- outputs
-
-
-def save_png(fig: Any, path: Path) -> Path:
-    """Write a matplotlib Figure as PNG atomically."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.png")
-    try:
-        fig.savefig(tmp, format="png", dpi=110)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
 
 
 def plot_history(history: pd.DataFrame, path: Path, title: str = "") -> Path:

@@ -1,0 +1,32 @@
+"""Atomic outputs: complete or absent, and an error leaves the old version in place."""
+
+from __future__ import annotations
+
+import pytest
+
+from vco_cosim.atomic import atomic_folder, atomic_path, write_text
+
+
+def test_file_replaced_on_success_and_kept_on_error(tmp_path):
+    path = tmp_path / "a" / "out.txt"
+    write_text(path, "one")
+    assert path.read_text() == "one"
+    with pytest.raises(RuntimeError), atomic_path(path) as tmp:
+        tmp.write_text("half")
+        raise RuntimeError("boom")
+    assert path.read_text() == "one"
+    assert [p.name for p in path.parent.iterdir()] == ["out.txt"]
+
+
+def test_folder_replaced_whole_on_success_and_kept_on_error(tmp_path):
+    out = tmp_path / "run"
+    with atomic_folder(out) as tmp:
+        (tmp / "x.csv").write_text("1")
+    with atomic_folder(out) as tmp:
+        (tmp / "y.csv").write_text("2")
+    assert [p.name for p in out.iterdir()] == ["y.csv"]
+    with pytest.raises(KeyboardInterrupt), atomic_folder(out) as tmp:
+        (tmp / "z.csv").write_text("3")
+        raise KeyboardInterrupt
+    assert [p.name for p in out.iterdir()] == ["y.csv"]
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]
