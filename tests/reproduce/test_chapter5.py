@@ -41,11 +41,40 @@ def test_calibration_gives_the_thesis_uncontrolled_sum():
 
 @pytest.mark.slow
 def test_adaptive_beats_conventional_on_s1_and_s5():
-    """6 trials x 60 s: VCO-LQR-A below VCO-LQR-C by more than the paired standard error
-    (measured with 10 trials: S1 -2.4 ± 0.7 %, S5 -3.4 ± 0.2 %; the thesis: -21 %, -16 %)."""
+    """6 trials x 60 s: VCO-LQR-A (Table 5.1) below VCO-LQR-C by more than the paired
+    standard error (measured with 10 trials: S1 -2.4 ± 0.7 %, S5 -3.4 ± 0.2 %; the thesis:
+    -21 %, -16 %)."""
     from vco_cosim.reproduce.chapter5 import run_table
 
     rows, _ = run_table({"structures": ["S1", "S5"], "trials": 6, "workers": 2}, None)
-    for r in rows:
-        if r["controller"] == "A/C - 1 (paired)":
-            assert r["ours"] < -r["sem"], r
+    paired = [r for r in rows if r["controller"].startswith("A/C - 1 (paired")]
+    assert len(paired) == 4
+    for r in paired:
+        assert r["ours"] < -r["sem"], r
+
+
+@pytest.mark.slow
+def test_tuned_adaptive_is_ten_percent_below_conventional_on_s1_to_s3():
+    """4 trials x 60 s: VCO-LQR-A with c = 0.3 and the loss-normalised a = 0.04 at least
+    10 % below VCO-LQR-C on S1-S3 (measured: -21.5, -22.7, -17.6 %; thesis -21.5, -19.7,
+    -17.1 %), by more than the paired standard error."""
+    from vco_cosim.reproduce.chapter5 import TUNED_LABEL, ratio_label, run_table
+
+    rows, _ = run_table({"structures": ["S1", "S2", "S3"], "trials": 4, "workers": 2}, None)
+    tuned = [r for r in rows if r["controller"] == ratio_label(TUNED_LABEL)]
+    assert [r["structure"] for r in tuned] == ["S1", "S2", "S3"]
+    for r in tuned:
+        assert r["ours"] <= -0.10 and r["ours"] < -r["sem"], r
+
+
+@pytest.mark.slow
+def test_adaptive_still_beats_conventional_with_20_db_sensor_noise():
+    """S1, 4 trials x 60 s, 20 dB SNR on the measured acceleration: both VCO-LQR-A
+    variants below VCO-LQR-C on the true acceleration."""
+    from vco_cosim.reproduce.chapter5 import run_table
+
+    rows, _ = run_table({"structures": ["S1"], "trials": 4, "noise_trials": 4, "workers": 2}, 20.0)
+    paired = [r for r in rows if r["controller"].startswith("A/C - 1 (paired")]
+    assert len(paired) == 2 and all(r["sensor_noise"] == "20 dB SNR" for r in paired)
+    for r in paired:
+        assert r["ours"] < -r["sem"], r

@@ -128,6 +128,23 @@ def test_guard_rejects_a_destabilising_update():
     assert all(guarded.is_design_stable(t) for t in kept)
 
 
+def _theta_path(ctrl: AdaptiveLQRController, y: np.ndarray) -> np.ndarray:
+    for v in y:
+        ctrl.step(float(v))
+    return ctrl.history[[f"theta_next_{i}" for i in range(4)]].to_numpy()
+
+
+def test_relative_step_does_not_depend_on_the_vibration_level():
+    """relative=True: SPSA sees L̂± / mean(L̂±), so the θ path is the same for a measured
+    signal 30x larger; with the absolute loss of (5.7) it is not."""
+    y = np.random.default_rng(3).standard_normal(12 * 1000)
+    rel = [_theta_path(adaptive(relative=True, a=0.04, c=0.3, seed=1), g * y) for g in (1, 30)]
+    np.testing.assert_allclose(rel[0], rel[1], rtol=0, atol=1e-12)
+    assert np.any(rel[0] != 0.0)
+    ab = [_theta_path(adaptive(a=0.04, c=0.3, seed=1), g * y) for g in (1, 30)]
+    assert np.max(np.abs(ab[0] - ab[1])) > 1e-3
+
+
 def test_bad_parameters_raise():
     with pytest.raises(DesignError, match="unknown"):
         adaptive(gain=3)

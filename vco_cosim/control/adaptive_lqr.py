@@ -71,6 +71,7 @@ class OnlineTuning:
     theta0: tuple[float, ...] = TABLE_5_1.theta0
     seed: int = 0
     guard: bool = False
+    relative: bool = False  # True: SPSA sees L̂± / mean(L̂+, L̂-), so a is scale-free
     enabled: bool = True  # False: θ stays at θ0 (a fixed gain (1 + θ0) K_initial)
 
 
@@ -254,7 +255,7 @@ class AdaptiveLQRController:
         if self._side == 0:
             self._side = 1
         else:
-            self.optimizer.tell(self._values)
+            self.optimizer.tell(_scaled(self._values, self.tuning.relative))
             self._values, self._side = [], 0
             self._proposal = self.optimizer.ask()
         self._set_gain(self._point())
@@ -279,6 +280,16 @@ class AdaptiveLQRController:
     def evaluations(self) -> pd.DataFrame:
         """One row per m-sample evaluation: iteration, side, time span, L̂ (5.7), θ applied."""
         return pd.DataFrame(self._eval_rows)
+
+
+def _scaled(values: list[float], relative: bool) -> list[float]:
+    """The losses SPSA is told: L̂± as measured, or (``relative``, beyond the thesis)
+    divided by their mean, so the gradient estimate is that of ln L and a step a ĝ no
+    longer scales with the vibration level (a user's structure, a different disturbance)."""
+    mean = 0.5 * (values[0] + values[1])
+    if not relative or not (math.isfinite(mean) and mean > 0.0):
+        return values
+    return [v / mean for v in values]
 
 
 def build_adaptive(
@@ -311,7 +322,8 @@ def design_adaptive_lqr(
     params: dict[str, Any], sample_time: float, actuator: ActuatorParams, vco: VCOParams
 ) -> AdaptiveLQRController:
     """VCO-LQR-A. params: Q (default Q_initial), R (1e-4), noise_ratio, band_hz, and the
-    online tuning a, c, d, m, lower, upper, theta0 (Table 5.1), seed, guard (bool)."""
+    online tuning a, c, d, m, lower, upper, theta0 (Table 5.1), seed, guard (bool),
+    relative (bool: loss-normalised step, beyond the thesis)."""
     p = dict(params)
     q = take_floats(p, "Q", 4, list(Q_INITIAL))
     r = take_float(p, "R", R_INITIAL)
@@ -324,6 +336,7 @@ def design_adaptive_lqr(
         upper=float(p.pop("upper", t.upper)),
         theta0=tuple(float(v) for v in p.pop("theta0", t.theta0)),
         seed=_take_int(p, "seed", t.seed), guard=bool(p.pop("guard", False)),
+        relative=bool(p.pop("relative", False)),
     )  # fmt: skip
     reject_unknown(p, "adaptive-lqr")
     require_nyquist(sample_time, band)

@@ -15,7 +15,17 @@ Setting (section 5.4.1; what the thesis leaves open is chosen and stated here):
   (thesis 0.146; 1 kHz band: 0.15);
 - controllers: ``none``; VCO-LQR-C = ``lqr`` with Q_initial = diag{1, 1, 1.2, 1},
   R_initial = 1e-4; VCO-LQR-A = ``adaptive-lqr`` with Table 5.1 (the SPSA Δ stream seeded
-  by the trial);
+  by the trial); and beyond the thesis :data:`ADAPTIVE_TUNED`, the same VCO-LQR-A with a
+  perturbation c = 0.3 and a loss-normalised gain a = 0.04 (``relative``);
+- why the second VCO-LQR-A: with Table 5.1 the expected drift of θ over a run is bounded
+  by a Σ_k |∂L̂/∂θ| ≈ a (n_windows / 2) |∂L̂/∂θ|, and the table's own sums fix
+  L̂ per window (sum / n_windows), so the bound, ≈ a |∂ ln L/∂θ_3| sum_C / 2 ≈ 1e-3 x 0.43 x
+  350 ≈ 0.15 on S1, does not depend on the run length; the perturbation 2 c ∂L̂/∂θ ≈ 3 %
+  of L̂ is buried in the ~40 % window-to-window scatter of L̂ under random excitation. So
+  Table 5.1 as printed cannot move θ far enough for the thesis's 17-21 % whatever the run
+  length; c = 0.3 lifts the per-iteration signal-to-noise ratio 5x, and the normalised step
+  makes a independent of the vibration level (chosen on S1 from a = 0.02 / 0.04 / 0.08, all
+  within 1 % of each other, and applied unchanged to S2-S5);
 - figure of merit: the sum over the run of L̂ (5.7) = (1/fs) Σ y² of the acceleration,
   mean and standard error over the trials; with sensor noise (20 dB SNR: noise RMS = 0.1 x
   the acceleration RMS under VCO-LQR-C) the controllers see the noisy signal and the sum is
@@ -49,7 +59,11 @@ THESIS_53 = {
 }
 PRESETS = {"S1": "s1", "S2": "s2", "S3": "s3", "S4": "s4", "S5": "s5"}
 LTI = {"S1", "S4", "S5"}
-CONTROLLERS = ("none", "VCO-LQR-C", "VCO-LQR-A")
+TUNED_LABEL = "VCO-LQR-A (c = 0.3, relative a = 0.04)"
+#: VCO-LQR-A settings beyond Table 5.1 (see the module docstring)
+ADAPTIVE_TUNED: dict[str, Any] = {"c": 0.3, "a": 0.04, "relative": True}
+CONTROLLERS = ("none", "VCO-LQR-C", "VCO-LQR-A", TUNED_LABEL)
+ADAPTIVE = ("VCO-LQR-A", TUNED_LABEL)
 FS = 20_000.0
 H = 1.0 / FS
 WARMUP = 4000  # filter samples dropped before the record
@@ -136,6 +150,7 @@ def controllers(seed: int, a: float | None = None) -> dict[str, Any]:
         "none": None,
         "VCO-LQR-C": design_controller("lqr", {"Q": [1.0, 1.0, 1.2, 1.0], "R": 1e-4}, H),
         "VCO-LQR-A": design_controller("adaptive-lqr", params, H),
+        TUNED_LABEL: design_controller("adaptive-lqr", {**ADAPTIVE_TUNED, "seed": int(seed)}, H),
     }
 
 
@@ -179,15 +194,14 @@ def run_trial(job: tuple) -> dict[str, Any]:
     case = _Case.get(label, duration)
     n = int(round(duration / H))
     dist = scale * band_limited(n, trial)
-    out: dict[str, Any] = {"structure": label, "trial": trial, "L": {}, "sum": {}, "theta": None}
+    out: dict[str, Any] = {"structure": label, "trial": trial, "L": {}, "sum": {}, "theta": {}}
     for name, ctrl in controllers(trial, a).items():
         data = case.run(ctrl, dist, trial, noise_std)
         y = data["acceleration_true"].to_numpy()
         out["sum"][name] = _sum_l(y)
         out["L"][name] = (np.reshape(y[: (y.size // 1000) * 1000], (-1, 1000)) ** 2).sum(1) / FS
-        if name == "VCO-LQR-A":
-            out["theta"] = ctrl.theta.tolist()
-            out["guard"] = int(ctrl.history["rejected"].sum())
+        if name in ADAPTIVE:
+            out.setdefault("theta", {})[name] = ctrl.theta.tolist()
     return out
 
 
@@ -243,16 +257,23 @@ def _rows(results: list[dict], labels: list[str], snr_db: float | None) -> list[
         res = [r for r in results if r["structure"] == label]
         for i, name in enumerate(CONTROLLERS):
             sums = np.array([r["sum"][name] for r in res])
-            thesis = THESIS_53[label][i] if snr_db is None else None
+            thesis = THESIS_53[label][min(i, 2)] if snr_db is None else None  # A: both
             rows.append({"structure": label, "controller": name, "sensor_noise": noise,
                          "trials": len(res), "thesis": thesis, "ours": float(np.mean(sums)),
                          "sem": _sem(sums), "unit": "(m/s^2)^2 s"})  # fmt: skip
-        diff = np.array([r["sum"]["VCO-LQR-A"] / r["sum"]["VCO-LQR-C"] - 1.0 for r in res])
         thesis_ratio = THESIS_53[label][2] / THESIS_53[label][1] - 1.0
-        rows.append({"structure": label, "controller": "A/C - 1 (paired)", "sensor_noise": noise,
-                     "trials": len(res), "thesis": thesis_ratio if snr_db is None else None,
-                     "ours": float(np.mean(diff)), "sem": _sem(diff), "unit": "-"})  # fmt: skip
+        for name in ADAPTIVE:
+            diff = np.array([r["sum"][name] / r["sum"]["VCO-LQR-C"] - 1.0 for r in res])
+            rows.append({"structure": label, "controller": ratio_label(name),
+                         "sensor_noise": noise, "trials": len(res),
+                         "thesis": thesis_ratio if snr_db is None else None,
+                         "ours": float(np.mean(diff)), "sem": _sem(diff), "unit": "-"})  # fmt: skip
     return rows
+
+
+def ratio_label(name: str) -> str:
+    """Row label of the paired ratio A/C - 1 of an adaptive controller."""
+    return "A/C - 1 (paired)" if name == "VCO-LQR-A" else f"A/C - 1 (paired, {name})"
 
 
 def _sem(x: np.ndarray) -> float:
@@ -264,7 +285,7 @@ def _traces(results: list[dict], labels: list[str]) -> dict:
     for label in labels:
         res = [r for r in results if r["structure"] == label]
         out[label] = {c: np.mean([r["L"][c] for r in res], axis=0) for c in CONTROLLERS}
-        out[label]["theta"] = np.mean([r["theta"] for r in res], axis=0)
+        out[label]["theta"] = {n: np.mean([r["theta"][n] for r in res], axis=0) for n in ADAPTIVE}
     return out
 
 
@@ -276,7 +297,8 @@ def plot_traces(traces: dict, path: Path) -> Path:
 
     fig = Figure(figsize=(12, 6.5))
     axes = fig.subplots(2, 3).ravel()
-    colors = {"none": "tab:blue", "VCO-LQR-C": "tab:red", "VCO-LQR-A": "tab:green"}
+    colors = {"none": "tab:blue", "VCO-LQR-C": "tab:red", "VCO-LQR-A": "tab:green",
+              TUNED_LABEL: "tab:purple"}  # fmt: skip
     for ax, (label, tr) in zip(axes, traces.items(), strict=False):
         for c in CONTROLLERS:
             t = (np.arange(tr[c].size) + 1) * 1000 / FS
@@ -308,8 +330,11 @@ def table_5_3(out_dir: Path, options: dict[str, Any]) -> Reproduction:
         "thesis's (the 'none' rows match it in expectation; S2, S3 by their t = 0 models)",
         "sum of L̂ = (1/fs) Σ a² over the run (true acceleration); sem = standard error over "
         "trials; 'A/C - 1 (paired)' = mean of VCO-LQR-A / VCO-LQR-C - 1 per trial",
-        "mean θ at the end (VCO-LQR-A): " + "; ".join(
-            f"{k}: {np.round(v['theta'], 3).tolist()}" for k, v in traces.items()),
+        "VCO-LQR-A = Table 5.1 as printed; " + TUNED_LABEL + " = beyond the thesis (c = 0.3, "
+        "step normalised by the mean of L̂+ and L̂-; see vco_cosim/reproduce/chapter5.py)",
+        *(f"mean θ at the end ({n}): " + "; ".join(
+            f"{k}: {np.round(v['theta'][n], 3).tolist()}" for k, v in traces.items())
+          for n in ADAPTIVE),
         f"wall time {time.perf_counter() - t0:.0f} s",
     ]  # fmt: skip
     return Reproduction("table5.3", "Sum of the performance index", rows + rows_n, figs, notes)
