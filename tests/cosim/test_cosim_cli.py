@@ -181,6 +181,7 @@ def test_bench_json_reports_both_loops(fmus, capsys) -> None:
         "rig_sdof_lqr",
         "rco_sine140",
         "csv_disturbance",
+        "s2_adaptive",
     ],
 )
 def test_examples_run(fmus, tmp_path, name) -> None:
@@ -189,3 +190,16 @@ def test_examples_run(fmus, tmp_path, name) -> None:
         main(["run", str(ROOT / "examples" / f"{name}.toml"), "--out", str(out), "--no-plots"]) == 0
     )
     assert json.loads((out / "summary.json").read_text())["stable"] is True
+
+
+def test_adaptive_run_writes_its_theta_history(fmus, tmp_path) -> None:
+    out = tmp_path / "adaptive"
+    cfg = ROOT / "examples" / "s2_adaptive.toml"
+    assert main(["run", str(cfg), "--out", str(out), "--no-plots"]) == 0
+    hist = pd.read_csv(out / "adaptation_history.csv")
+    evals = pd.read_csv(out / "adaptation_evaluations.csv")
+    assert len(hist) == 40000 // 2000 and len(evals) == 40000 // 1000
+    summary = json.loads((out / "summary.json").read_text())
+    last = hist.iloc[-1][[f"theta_next_{i}" for i in range(4)]].to_numpy(dtype=float)
+    assert summary["theta_final"] == pytest.approx(list(last), abs=0.0)
+    assert np.any(last != 0.0)

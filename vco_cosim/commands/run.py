@@ -3,7 +3,10 @@
 DIR receives ``timeseries.csv`` (time, disturbance, control, acceleration (measured),
 acceleration_true, displacement, velocity, force), ``summary.json`` (RMS values, index L
 (3.57) per 1000-sample interval, stability, steps, wall time, message, config echo) and
-two PNG plots. Everything is written to a temporary folder beside DIR and renamed into
+two PNG plots; for an online-tuned controller (``adaptive-lqr``) also
+``adaptation_history.csv`` (θ_k, Δ_k, L̂± and θ_k+1 per SPSA iteration),
+``adaptation_evaluations.csv`` (L̂ (5.7) per m-sample evaluation), ``theta.png`` and the
+final θ in the summary. Everything is written to a temporary folder beside DIR and renamed into
 place at the end, so an error never leaves a half-written DIR. A run that diverges keeps
 its record, says ``"stable": false`` and exits with status 3.
 """
@@ -14,6 +17,8 @@ import argparse
 import json
 import sys
 from pathlib import Path
+
+import pandas as pd
 
 from vco_cosim.atomic import atomic_folder
 from vco_cosim.commands._common import add_config_arguments, load_run_config
@@ -90,6 +95,24 @@ def write_plots(result: SimulationResult, folder: Path) -> None:
         plt.close(fig)
 
 
+def write_theta_plot(history: pd.DataFrame, path: Path) -> Path:
+    """θ_k of an online-tuned controller against time (one line per component)."""
+    from matplotlib.figure import Figure
+
+    from vco_cosim.report.plots import save_png
+
+    fig = Figure(figsize=(8, 3.5), layout="constrained")
+    ax = fig.subplots()
+    cols = [c for c in history.columns if c.startswith("theta_next_")]
+    for c in cols:
+        ax.plot(history["t_end"], history[c], lw=0.9, label="θ" + str(int(c.rsplit("_", 1)[1]) + 1))
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("θ (5.8)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    return save_png(fig, path)
+
+
 def write_results(
     result: SimulationResult, out: Path, config_path: Path, raw: dict, plots: bool = True
 ) -> Path:
@@ -97,10 +120,14 @@ def write_results(
     with atomic_folder(out) as tmp:
         # pandas writes the shortest repr of each float: exact round trip
         result.data.to_csv(tmp / "timeseries.csv", index=False)
+        for name, table in result.tables.items():
+            table.to_csv(tmp / f"{name}.csv", index=False)
         doc = summary_document(result, config_path, raw)
         (tmp / "summary.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
         if plots:
             write_plots(result, tmp)
+            if "adaptation_history" in result.tables:
+                write_theta_plot(result.tables["adaptation_history"], tmp / "theta.png")
     return out.resolve()
 
 

@@ -269,7 +269,8 @@ class AdaptiveLQRController:
 
     @property
     def history(self) -> pd.DataFrame:
-        """One row per completed SPSA iteration: θ_k, Δ_k, L̂±, θ_{k+1}, rejections."""
+        """One row per completed SPSA iteration: θ_k, Δ_k, L̂±, θ_{k+1}, rejections (with
+        ``relative`` the L̂± SPSA was told, divided by their mean; raw in ``evaluations``)."""
         frame = self.optimizer.history.to_dataframe()
         guard = set(self.optimizer.guard_rejections)
         frame["guard_rejected"] = frame["k"].isin(guard)

@@ -96,6 +96,9 @@ class SimulationResult:
     step: float
     fast_path: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
+    #: further records written as ``<name>.csv`` next to the time series (e.g. the θ
+    #: history of an adaptive controller)
+    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
 
     @property
     def simulated_time_s(self) -> float:

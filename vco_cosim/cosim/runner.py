@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from vco_cosim.cosim.config import RigConfig
 from vco_cosim.cosim.master import NullController, SimulationResult, simulate
@@ -79,4 +80,17 @@ def run_config(
         result = simulate(rig, controller, cfg.duration, cfg.step, progress=progress)
     result.extra["controller_kind"] = getattr(controller, "kind", type(controller).__name__)
     result.extra["actuator_nominal"] = dict(rig.actuator_nominal)
+    _record_adaptation(result, controller)
     return result
+
+
+def _record_adaptation(result: SimulationResult, controller: Any) -> None:
+    """An online-tuned controller's records (θ per SPSA iteration, L̂ per evaluation
+    (5.7)) become tables of the result, its final θ a figure of the summary."""
+    for name in ("history", "evaluations"):
+        table = getattr(controller, name, None)
+        if isinstance(table, pd.DataFrame):
+            result.tables[f"adaptation_{name}"] = table
+    theta = getattr(controller, "theta", None)
+    if theta is not None and result.tables:
+        result.extra["theta_final"] = [float(v) for v in np.ravel(theta)]
