@@ -1,9 +1,12 @@
-"""Quick variants of Tables 4.3 and 4.4, and the acceptance of the LQR-Manual peaks."""
+"""Quick variants of Tables 4.3 and 4.4, the acceptance of the LQR-Manual peaks, and (slow)
+the full-length tuning: J0, the tuned E[J], and our tuned LQR-SPSA against LQR-Manual."""
 
 from __future__ import annotations
 
+import json
 import math
 
+import numpy as np
 import pytest
 
 from vco_cosim.reproduce import run_reproduction
@@ -18,11 +21,16 @@ def quick(tmp_path_factory):
     base = tmp_path_factory.mktemp("ch4")
     t43 = run_reproduction("table4.3", base / "table4.3", {"quick": True})
     t44 = run_reproduction("table4.4", base / "table4.4", {"quick": True})  # reuses 4.3
-    return t43, t44
+    return t43, t44, json.loads((base / "table4.3" / "tuning_result.json").read_text())
+
+
+def _ej(rows) -> dict[str, float]:
+    """controller -> ours of the E[J] rows (and the ratio rows) of Table 4.4."""
+    return {r["controller"]: r["ours"] for r in rows if r["unit"].endswith("E[J] (4.18), 2.56 s")}
 
 
 def test_table_4_3_quick_rows(quick):
-    t43, _ = quick
+    t43, _, _ = quick
     keys = [r["quantity"] for r in t43.rows]
     assert {"J0", "J_final", "q1", "q2", "q3", "q4", "r"} <= set(keys)
     assert _finite(t43.rows)
@@ -33,7 +41,7 @@ def test_table_4_3_quick_rows(quick):
 
 
 def test_table_4_4_quick_rows_and_lqr_manual_acceptance(quick):
-    _, t44 = quick
+    _, t44, _ = quick
     peaks = [r for r in t44.rows if r["peak_hz"] is not None]
     assert {(r["controller"], r["structure"], r["peak_hz"]) for r in peaks} >= {
         ("LQR-Manual", "RCO", 146.0), ("LQR-SPSA", "S5", 156.0),
@@ -47,11 +55,45 @@ def test_table_4_4_quick_rows_and_lqr_manual_acceptance(quick):
             assert abs(r["peak_hz_ours"] - r["peak_hz"]) < 2.0
 
 
+def test_table_4_4_quick_tuned_is_the_best_trial(quick):
+    _, t44, data = quick
+    ej = _ej(t44.rows)
+    assert {"LQR-Manual", "LQR-SPSA", "LQR-SPSA (mean weights)",
+            "LQR-SPSA (thesis weights)"} <= set(ej)  # fmt: skip
+    trials = data["J_final_expected_trials"]
+    assert data["best_trial"] == int(np.argmin(trials))
+    assert ej["LQR-SPSA"] == pytest.approx(min(trials), rel=1e-9)
+    assert ej["LQR-SPSA (mean weights)"] == pytest.approx(data["J_of_mean_psi_expected"], rel=1e-9)
+    ratio = ej["LQR-SPSA / LQR-Manual E[J]"]
+    assert ratio == pytest.approx(ej["LQR-SPSA"] / ej["LQR-Manual"])
+    ratio_rows = [r for r in t44.rows if r["controller"].endswith("/ LQR-Manual E[J]")]
+    assert len(ratio_rows) == 3 and all(r["thesis"] is None for r in ratio_rows)
+    spsa = {r["peak_hz"]: r["thesis"] for r in t44.rows
+            if r["controller"] == "LQR-SPSA" and r["peak_hz"] is not None}  # fmt: skip
+    assert spsa == {146.0: -23.59, 156.0: -19.35, 407.0: -2.30}
+
+
+@pytest.fixture(scope="module")
+def full_length(tmp_path_factory):
+    """4 trials of the full 1500 iterations (the tables use 16), then Table 4.4 from them."""
+    base = tmp_path_factory.mktemp("ch4_full")
+    opts = {"trials": 4, "workers": 2}
+    t43 = run_reproduction("table4.3", base / "table4.3", opts)
+    t44 = run_reproduction("table4.4", base / "table4.4", opts)  # reuses the tuning of 4.3
+    return t43, t44
+
+
 @pytest.mark.slow
-def test_table_4_3_acceptance_full_length(tmp_path):
-    """4 trials of the full 1500 iterations (the table uses 16): J0 within ±10 % of the
-    thesis, tuned E[J] <= 0.89 (about 1 min on two idle cores)."""
-    rep = run_reproduction("table4.3", tmp_path / "table4.3", {"trials": 4, "workers": 2})
-    by = {r["quantity"]: r["ours"] for r in rep.rows}
+def test_table_4_3_acceptance_full_length(full_length):
+    """J0 within ±10 % of the thesis, tuned E[J] <= 0.89 (about 1 min on two idle cores)."""
+    by = {r["quantity"]: r["ours"] for r in full_length[0].rows}
     assert by["J0_expected"] == pytest.approx(2.0176, rel=0.10)
     assert by["J_final_expected"] <= 0.89
+
+
+@pytest.mark.slow
+def test_table_4_4_acceptance_tuned_vs_manual(full_length):
+    """Acceptance: our tuned controller's E[J] no worse than 1.05 x LQR-Manual's on the RCO."""
+    ej = _ej(full_length[1].rows)
+    assert ej["LQR-SPSA / LQR-Manual E[J]"] <= 1.05
+    assert ej["LQR-SPSA"] <= 1.05 * ej["LQR-Manual"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -13,14 +14,23 @@ import pytest
 from vco_cosim.cli import main
 from vco_cosim.control.base import load_controller
 from vco_cosim.control.design import design_controller
+from vco_cosim.errors import ConfigError
+from vco_cosim.tuning.gains import Parametrization
 from vco_cosim.tuning.linear_rig import LinearRig
 from vco_cosim.tuning.rco import (
+    PSI_NAMES,
     FixedSeed,
     RcoLoss,
+    TuningResult,
     TuningSettings,
     designer_from_config,
+    history_columns,
     load_tuning_config,
+    psi_final,
     run_trial,
+    select_trial,
+    selection_seeds,
+    tune,
 )
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "tune_rco.toml"
@@ -120,11 +130,20 @@ def test_bad_spsa_parameters_exit_nonzero(tmp_path, capsys, args, message):
     assert not (tmp_path / "o" / "history.csv").exists()
 
 
-def test_tune_command_writes_controller_history_and_figure(tmp_path, capsys):
-    out = tmp_path / "out"
+def _tune_command(tmp_path: Path, *extra: str) -> Path:
+    out = tmp_path / ("out" + "_".join(extra))
     code = main(["tune", str(small_config(tmp_path)), "--out", str(out), "--trials", "2",
-                 "--workers", "2", "--iterations", "4", "--no-progress"])  # fmt: skip
+                 "--workers", "2", "--iterations", "4", "--no-progress", *extra])  # fmt: skip
     assert code == 0
+    return out
+
+
+def _lqr(psi: np.ndarray):
+    return design_controller("lqr", {"Q": list(psi[:4]), "R": float(psi[4])}, 5e-5)
+
+
+def test_tune_command_writes_controller_history_and_figure(tmp_path, capsys):
+    out = _tune_command(tmp_path)
     hist = pd.read_csv(out / "history.csv")
     assert sorted(hist["trial"].unique()) == [0, 1] and hist["iteration"].max() == 4
     ctrl = load_controller(out / "controller.json")
@@ -138,12 +157,156 @@ def test_tune_command_writes_controller_history_and_figure(tmp_path, capsys):
         "D",
         "design",
     }
-    psi = hist[hist["iteration"] == 4][["q1", "q2", "q3", "q4", "r"]].mean().to_numpy()
-    ref = design_controller("lqr", {"Q": list(psi[:4]), "R": float(psi[4])}, 5e-5)
-    np.testing.assert_allclose(ctrl.A, ref.A, rtol=1e-12)
-    assert (out / "tuning.png").stat().st_size > 10_000
     summary = json.loads((out / "summary.json").read_text())
     assert summary["trials"] == 2 and summary["J0_mean"] > 0
+    # the default --select best: the trial of the lowest exact E[J] at C_stop
+    scores = {int(t): v for t, v in summary["score_trials"].items()}
+    assert summary["select"] == "best" and summary["selection_method"] == "exact"
+    assert summary["selected_trial"] == summary["best_trial"] == min(scores, key=scores.get)
+    assert summary["score_mean_psi"] == pytest.approx(summary["J_final_expected"], rel=1e-12)
+    last = hist[(hist["iteration"] == 4) & (hist["trial"] == summary["best_trial"])]
+    psi = last[list(PSI_NAMES)].to_numpy()[0]
+    np.testing.assert_allclose(ctrl.A, _lqr(psi).A, rtol=1e-12)
+    np.testing.assert_allclose(list(summary["psi_tuned"].values()), psi, rtol=1e-12)
+    assert len(summary["psi_final_mean"]) == 5
+    text = capsys.readouterr().out
+    assert f"best trial {summary['best_trial']}" in text and "mean-weights controller" in text
+    assert (out / "tuning.png").stat().st_size > 10_000
+
+
+def test_tune_command_select_mean_is_the_mean_psi_controller(tmp_path):
+    out = _tune_command(tmp_path, "--select", "mean")
+    hist = pd.read_csv(out / "history.csv")
+    psi = hist[hist["iteration"] == 4][list(PSI_NAMES)].mean().to_numpy()
+    ctrl = load_controller(out / "controller.json")
+    np.testing.assert_allclose(ctrl.A, _lqr(psi).A, rtol=1e-12)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["select"] == "mean" and summary["selected_trial"] is None
+    np.testing.assert_allclose(list(summary["psi_tuned"].values()), psi, rtol=1e-12)
+    assert summary["best_trial"] in (0, 1)
+
+
+def test_tune_command_rejects_a_bad_selection(tmp_path, capsys):
+    code = main(["tune", str(small_config(tmp_path)), "--out", str(tmp_path / "o"),
+                 "--select-seeds", "0"])  # fmt: skip
+    assert code != 0 and "seeds" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- selection
+
+
+def _history(finals: dict[int, list[float]]) -> pd.DataFrame:
+    """Two iterations per trial: θ = 1 at k = 0, the given θ at k = 1 (ψ = θ, "abs")."""
+    rows = []
+    for trial, theta in finals.items():
+        for k, th in enumerate((np.ones(5), np.asarray(theta, dtype=float))):
+            rows.append([trial, k, *th, *np.abs(th), 1.0, 1.0, 1.0, False])
+    return pd.DataFrame(rows, columns=history_columns())
+
+
+class QuadraticLoss:
+    """E[J](θ) = |θ - target|² exactly; the measured J adds a seed-dependent offset."""
+
+    parametrization = Parametrization(np.ones(5))
+    target = np.array([2.0, 3.0, 1.0, 1.0, 0.5])
+
+    def expected(self, theta):
+        return float(np.sum((np.asarray(theta) - self.target) ** 2))
+
+    def __call__(self, theta, seed):
+        return self.expected(theta) + (seed % 1000) / 1000.0
+
+    def psi(self, theta):
+        return self.parametrization.to_psi(theta)
+
+
+class ResampledLoss(QuadraticLoss):
+    """As QuadraticLoss without ``expected`` (like the "fmu" loss); records its seeds."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[tuple[float, ...], int]] = []
+
+    expected = None  # type: ignore[assignment]
+
+    def __call__(self, theta, seed):
+        self.calls.append((tuple(np.asarray(theta, dtype=float)), seed))
+        return float(np.sum((np.asarray(theta) - self.target) ** 2)) + seed % 7
+
+
+FINALS = {0: [1.0, 1.0, 1.0, 1.0, 1.0], 1: [2.0, 3.0, 1.1, 1.0, 0.5], 2: [2.5, 2.0, 1.0, 1.0, 1.0]}
+
+
+def test_selection_picks_the_trial_of_lowest_expected_loss():
+    loss, hist = QuadraticLoss(), _history(FINALS)
+    sel = select_trial(loss, hist)
+    assert sel.method == "exact" and sel.seeds == ()
+    assert sel.best_trial == sel.trial == 1
+    assert sel.scores == pytest.approx({0: 5.25, 1: 0.01, 2: 1.5})
+    mean = np.mean(list(FINALS.values()), axis=0)
+    assert sel.mean_score == pytest.approx(loss.expected(mean))
+    assert sel.score == pytest.approx(0.01)
+    mean_sel = select_trial(loss, hist, "mean")
+    assert mean_sel.trial is None and mean_sel.best_trial == 1
+    assert mean_sel.score == pytest.approx(loss.expected(mean))
+
+
+def test_selection_without_expected_resamples_on_common_seeds():
+    loss, hist = ResampledLoss(), _history(FINALS)
+    sel = select_trial(loss, hist, n_seeds=8, seed=3)
+    assert sel.method == "resampled" and sel.seeds == selection_seeds(3, 8)
+    assert len(set(sel.seeds)) == 8
+    by_theta: dict[tuple, list[int]] = {}
+    for theta, seed in loss.calls:
+        by_theta.setdefault(theta, []).append(seed)
+    assert len(by_theta) == 4  # three trials and the mean ψ
+    assert all(seeds == list(sel.seeds) for seeds in by_theta.values())  # common records
+    offset = np.mean([s % 7 for s in sel.seeds])
+    assert sel.scores[1] == pytest.approx(0.01 + offset)
+    assert sel.best_trial == 1
+
+
+def test_selection_errors():
+    with pytest.raises(ConfigError, match="select"):
+        select_trial(QuadraticLoss(), _history(FINALS), "median")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="seeds"):
+        select_trial(ResampledLoss(), _history(FINALS), n_seeds=0)
+
+
+def test_tuning_result_psi_tuned_and_psi_final():
+    hist = _history(FINALS)
+    mean = psi_final(hist)
+    best = TuningResult(hist, mean, TuningSettings(), 3, 0.0, selection=select_trial(
+        QuadraticLoss(), hist))  # fmt: skip
+    np.testing.assert_array_equal(best.psi_final, mean)  # the mean, as Table 4.3
+    np.testing.assert_array_equal(best.psi_tuned, FINALS[1])
+    avg = TuningResult(hist, mean, TuningSettings(), 3, 0.0,
+                       selection=select_trial(QuadraticLoss(), hist, "mean"))  # fmt: skip
+    np.testing.assert_array_equal(avg.psi_tuned, mean)
+
+
+def test_tune_resamples_for_a_loss_without_exact_expectation(rco_loss):
+    """The "fmu" path: a loss with no exact E[J] is re-evaluated on N common seeds."""
+
+    short = replace(rco_loss, duration=0.05)
+
+    class NoExact:  # no ``expected``, like RcoLoss in mode "fmu"
+        parametrization = short.parametrization
+        psi = staticmethod(short.psi)
+
+        def __call__(self, theta, seed):
+            return short(theta, seed)
+
+    settings = TuningSettings(iterations=2, duration=0.05)
+    res = tune(NoExact(), settings, trials=2, seed=4, select_seeds=3)
+    sel = res.selection
+    assert sel.method == "resampled" and sel.seeds == selection_seeds(4, 3)
+    thetas = res.history.groupby("trial").tail(1)
+    for trial, row in zip(thetas["trial"], thetas.filter(like="theta_").to_numpy(), strict=True):
+        assert sel.scores[trial] == pytest.approx(np.mean([short(row, s) for s in sel.seeds]))
+    assert sel.best_trial == min(sel.scores, key=sel.scores.get)
+    np.testing.assert_array_equal(
+        res.psi_tuned, thetas[thetas["trial"] == sel.best_trial][list(PSI_NAMES)].to_numpy()[0]
+    )
 
 
 def test_bench_prints_ratios(tmp_path, capsys):

@@ -1,10 +1,12 @@
 """`vco-cosim tune CONFIG --out DIR`: offline SPSA tuning of the VCO-based LQR (Fig. 4.2).
 
-DIR receives ``controller.json`` (the ``lqr`` design for the mean tuned Q, R over the
-trials, as `vco-cosim design` writes it), ``history.csv`` (trial, iteration, θ, ψ = q1..q4,
-r, J(θ_k) and the two SPSA losses per iteration), ``tuning.png`` (Fig. 4.3) and
-``summary.json``. Trials run in parallel processes (``--workers``); each writes its history
-as it goes, and ``history.csv`` is assembled atomically at the end, also after Ctrl-C.
+DIR receives ``controller.json`` (the ``lqr`` design, as `vco-cosim design` writes it, for
+the tuned Q, R: with ``--select best``, the default, the final ψ of the trial with the lowest
+expected J (4.18); with ``--select mean`` the mean final ψ over the trials, as Table 4.3),
+``history.csv`` (trial, iteration, θ, ψ = q1..q4, r, J(θ_k) and the two SPSA losses per
+iteration), ``tuning.png`` (Fig. 4.3) and ``summary.json`` (both controllers' scores).
+Trials run in parallel processes (``--workers``); each writes its history as it goes, and
+``history.csv`` is assembled atomically at the end, also after Ctrl-C.
 ``--bench`` times one trial on the fast path against the FMU co-simulation paths.
 """
 
@@ -56,6 +58,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                             help=f"SPSA {name} (Table 4.2 / [tuning])")  # fmt: skip
     parser.add_argument("--eval-every", type=int, default=1,
                         help="measure J(θ_k) every n iterations (default 1)")  # fmt: skip
+    parser.add_argument(
+        "--select",
+        choices=("best", "mean"),
+        default="best",
+        help="tuned ψ: the trial of lowest expected J (default) or the trials' mean (Table 4.3)",
+    )
+    parser.add_argument("--select-seeds", type=int, default=8,
+                        help="disturbance records per trial for the selection without an "
+                             "exact E[J] (--loss fmu; default 8)")  # fmt: skip
     parser.add_argument("--bench", action="store_true", help="time one trial vs the FMU paths")
     parser.add_argument(
         "--bench-iterations", type=int, default=2, help="FMU-path iterations in --bench"
@@ -131,7 +142,7 @@ def build_loss(config: Path, settings: Any, check: bool = True) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
-    from vco_cosim.tuning.rco import load_tuning_config
+    from vco_cosim.tuning.rco import check_select, load_tuning_config
 
     cfg, table = load_tuning_config(args.config)
     settings = settings_from(args, table)
@@ -141,6 +152,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out is None:
         raise ConfigError("--out DIR is required (except with --bench)")
     trials = int(args.trials if args.trials is not None else table.get("trials", 16))
+    check_select(args.select, args.select_seeds)
     loss, _ = build_loss(args.config, settings)
     return _tune(args, loss, settings, trials, seed, cfg)
 
@@ -154,7 +166,8 @@ def _tune(args: argparse.Namespace, loss: Any, settings: Any, trials: int, seed:
     result = None
     try:
         result = tune(loss, settings, trials, args.workers, seed, trial_dir,
-                      progress=not args.no_progress)  # fmt: skip
+                      progress=not args.no_progress, select=args.select,
+                      select_seeds=args.select_seeds)  # fmt: skip
     finally:
         if result is None:  # interrupted or failed: keep what the trials recorded
             parts = [pd.read_csv(p) for p in sorted(trial_dir.glob("trial_*.csv"))]
@@ -179,10 +192,12 @@ def _write_outputs(out: Path, result: Any, loss: Any, settings: Any, cfg: Any, s
 
     _write_csv(result.history, out / "history.csv")
     d = loss.designer
-    params = {**d.params(result.psi_final), "band_hz": list(cfg.band)}
+    params = {**d.params(result.psi_tuned), "band_hz": list(cfg.band)}
     ctrl = design_controller("lqr", params, d.sample_time, d.actuator, d.vco)
+    sel = result.selection
     ctrl.meta["tuning"] = {"method": "SPSA + RCO (thesis Fig. 4.2)", "trials": result.trials,
-                           "iterations": settings.iterations, "seed": seed}  # fmt: skip
+                           "iterations": settings.iterations, "seed": seed,
+                           "select": sel.select, "selected_trial": sel.trial}  # fmt: skip
     save_controller(ctrl, out / "controller.json")
     plot_history(result.history, out / "tuning.png")
     summary = _summary(result, loss, settings)
@@ -190,6 +205,7 @@ def _write_outputs(out: Path, result: Any, loss: Any, settings: Any, cfg: Any, s
     tmp.write_text(json.dumps(summary, indent=2) + "\n")
     tmp.replace(out / "summary.json")
     print(json.dumps(summary, indent=2))
+    print(_selection_line(sel))
     print(f"written: {out / 'controller.json'}, {out / 'history.csv'}, {out / 'tuning.png'}")
 
 
@@ -204,13 +220,42 @@ def _summary(result: Any, loss: Any, settings: Any) -> dict[str, Any]:
         "param": settings.param,
         "J0_mean": _num(first.mean()),
         "J_final_mean": _num(last.mean()),
-        "psi_final_mean": dict(zip(PSI, result.psi_final.tolist(), strict=True)),
+        "psi_final_mean": _psi(result.psi_mean),
+        **_selection_summary(result),
         "wall_time_s": result.wall_time_s,
     }
     if loss.lin is not None:
-        theta = loss.parametrization.to_theta(result.psi_final)
-        out["J_final_expected"] = loss.expected(theta)
+        theta = loss.parametrization.to_theta(result.psi_mean)
+        out["J_final_expected"] = loss.expected(theta)  # of the mean-ψ controller
     return out
+
+
+def _psi(values: Any) -> dict[str, float]:
+    return dict(zip(PSI, [float(v) for v in values], strict=True))
+
+
+def _selection_summary(result: Any) -> dict[str, Any]:
+    """summary.json keys of the selection (scores: exact E[J] or mean J over the seeds)."""
+    sel = result.selection
+    return {
+        "select": sel.select,
+        "selection_method": sel.method,
+        "selected_trial": sel.trial,
+        "best_trial": sel.best_trial,
+        "score_trials": {str(t): _num(v) for t, v in sel.scores.items()},
+        "score_best_trial": _num(sel.scores[sel.best_trial]),
+        "score_mean_psi": _num(sel.mean_score),
+        "selection_seeds": list(sel.seeds),
+        "psi_tuned": _psi(result.psi_tuned),
+    }
+
+
+def _selection_line(sel: Any) -> str:
+    what = "E[J] (exact)" if sel.method == "exact" else f"mean J over {len(sel.seeds)} seeds"
+    best = f"best trial {sel.best_trial}: {what} = {sel.scores[sel.best_trial]:.4g}"
+    mean = f"mean-weights controller: {sel.mean_score:.4g}"
+    chosen = "best trial" if sel.select == "best" else "mean weights"
+    return f"tuned controller = {chosen} (--select {sel.select}); {best}; {mean}"
 
 
 def _num(v: float) -> float | None:

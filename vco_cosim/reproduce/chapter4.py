@@ -3,9 +3,12 @@
 table4.3 - 16 trials of SPSA (Table 4.2, 1500 iterations) on the loss (4.18) of the RCO
 rig, 2.56 s at 20 kHz, unit-variance white disturbance held over each step; loss on the
 linear-rig fast path (equal to the FMU co-simulation, tests/tuning/test_linear_rig.py).
-table4.4 - peak reductions of LQR-Manual, our tuned LQR-SPSA and the Table 4.3 weights on
-the RCO and Structure#5, from the exact sampled-data FRF (disturbance -> acceleration) of
-the linearised rig (:func:`vco_cosim.analysis.close_loop_sampled`, ZOH disturbance).
+table4.4 - peak reductions of LQR-Manual, our tuned LQR-SPSA (the best of the trials of
+table4.3 by exact E[J] (4.18); thesis method ψ = Ψ0 abs(θ), Table 4.2 gains), the
+controller from the trials' mean weights (as Table 4.3 reports them) and the Table 4.3
+weights on the RCO and Structure#5, from the exact sampled-data FRF (disturbance ->
+acceleration) of the linearised rig (:func:`vco_cosim.analysis.close_loop_sampled`, ZOH
+disturbance); each controller's exact E[J] on the RCO and its ratio to LQR-Manual's.
 """
 
 from __future__ import annotations
@@ -32,6 +35,9 @@ THESIS_44 = {
     ("LQR-SPSA", "S5", 407.0): -2.30,
 }
 PEAKS = {"RCO": (146.0,), "S5": (156.0, 407.0)}
+CACHE_VERSION = 2  # tuning_result.json layout (2: the best trial and its ψ)
+EJ_UNIT = "E[J] (4.18), 2.56 s"
+SPSA_LABELS = ("LQR-SPSA", "LQR-SPSA (mean weights)", "LQR-SPSA (thesis weights)")
 PRESETS = {"RCO": "rco", "S5": "structure5"}
 
 
@@ -74,7 +80,8 @@ def run_tuning(out_dir: Path, options: dict[str, Any]) -> dict[str, Any]:
 
     size = sizes(options)
     settings = TuningSettings(iterations=size["iterations"], noise=options.get("noise", "common"))
-    key = {**size, "noise": settings.noise, "seed": int(options.get("seed", 1))}
+    key = {**size, "noise": settings.noise, "seed": int(options.get("seed", 1)),
+           "cache": CACHE_VERSION}  # fmt: skip
     key.pop("workers")
     cache = out_dir / "tuning_result.json"
     if cache.is_file():
@@ -94,9 +101,8 @@ def _summarise(res: Any, loss: Any, key: dict[str, Any]) -> dict[str, Any]:
     hist = res.history
     first = hist[hist["iteration"] == 0]
     last = hist.sort_values("iteration").groupby("trial").tail(1)
-    par = loss.parametrization
-    th_cols = [f"theta_{i + 1}" for i in range(5)]
-    exp_final = [loss.expected(row) for row in last[th_cols].to_numpy()]
+    sel = res.selection  # "best" by the exact E[J] of each trial's final θ
+    exp_final = [sel.scores[t] for t in sorted(sel.scores)]
     return {
         "key": key,
         "J0": float(first["J"].mean()),
@@ -104,8 +110,11 @@ def _summarise(res: Any, loss: Any, key: dict[str, Any]) -> dict[str, Any]:
         "J0_expected": loss.expected(np.asarray(res.settings.theta0())),
         "J_final_expected": float(np.mean(exp_final)),
         "J_final_expected_trials": exp_final,
-        "J_of_mean_psi_expected": loss.expected(par.to_theta(res.psi_final)),
-        "psi_final": res.psi_final.tolist(),
+        "J_of_mean_psi_expected": sel.mean_score,
+        "psi_final": res.psi_mean.tolist(),
+        "best_trial": sel.best_trial,
+        "J_best_expected": sel.scores[sel.best_trial],
+        "psi_best": res.psi_tuned.tolist(),
         "wall_time_s": res.wall_time_s,
         "trials": res.trials,
     }
@@ -164,11 +173,17 @@ def _frf(plant_c: Any, controller: Any, freq: np.ndarray) -> np.ndarray:
     return discrete_frf(a, b, c, d, 5e-5, freq)
 
 
-def _controllers(tuned_psi: np.ndarray, extra: dict | None = None) -> dict[str, Any]:
+def table_weights(data: dict[str, Any], extra: dict | None = None) -> dict[str, tuple]:
+    """Q, R of the Table 4.4 controllers: LQR-Manual, ours (best trial), the trials' mean
+    weights, the thesis's Table 4.3 weights, and any ``extra``."""
+    return {"LQR-Manual": MANUAL_WEIGHTS, "LQR-SPSA": tuple(data["psi_best"]),
+            "LQR-SPSA (mean weights)": tuple(data["psi_final"]),
+            "LQR-SPSA (thesis weights)": THESIS_WEIGHTS, **(extra or {})}  # fmt: skip
+
+
+def _controllers(weights: dict[str, tuple]) -> dict[str, Any]:
     from vco_cosim.control.design import design_controller
 
-    weights = {"LQR-Manual": MANUAL_WEIGHTS, "LQR-SPSA": tuple(tuned_psi),
-               "LQR-SPSA (thesis weights)": THESIS_WEIGHTS, **(extra or {})}  # fmt: skip
     return {
         name: design_controller("lqr", {"Q": list(w[:4]), "R": float(w[4])}, 5e-5)
         for name, w in weights.items()
@@ -219,13 +234,13 @@ def _grid() -> np.ndarray:
                                      np.linspace(380, 430, 5001)]))  # fmt: skip
 
 
-def peak_rows(tuned_psi: np.ndarray, extra: dict | None = None) -> tuple[list[dict], dict]:
-    """Rows of Table 4.4 and the FRFs (for the figure)."""
+def peak_rows(ctrls: dict[str, Any]) -> tuple[list[dict], dict]:
+    """Rows of Table 4.4 and the FRFs (for the figure) of the given controllers."""
     from vco_cosim.analysis.frf import frf_db
     from vco_cosim.analysis.peaks import peak_table
 
     f = _grid()
-    ctrls, plants = _controllers(tuned_psi, extra), _plants()
+    plants = _plants()
     rows, curves = [], {}
     for s_label, plant in plants.items():
         open_db = frf_db(_frf(plant, None, f))
@@ -251,6 +266,7 @@ def _plot_44(frf: dict[str, Any], path: Path) -> Path:
     fig = Figure(figsize=(11, 4.2))
     axes = fig.subplots(1, 2)
     colors = {"none": "tab:blue", "LQR-Manual": "tab:pink", "LQR-SPSA": "tab:green",
+              "LQR-SPSA (mean weights)": "tab:olive",
               "LQR-SPSA (thesis weights)": "tab:orange"}  # fmt: skip
     colors.update({k: "tab:purple" for (_, k) in frf["curves"] if k not in colors})
     for ax, s_label in zip(axes, PRESETS, strict=True):
@@ -321,27 +337,45 @@ def rco_expected_j(ctrl: Any) -> float:
     return exact_loss(lin, ctrl, lin.n_steps(2.56), (1.0, 1.0))
 
 
+def expected_j_rows(ctrls: dict[str, Any]) -> list[dict[str, Any]]:
+    """Each controller's exact E[J] (4.18) on the RCO, and the LQR-SPSA ones' ratio to
+    LQR-Manual's (acceptance: LQR-SPSA <= 1.05 x LQR-Manual)."""
+    ej = {label: rco_expected_j(ctrl) for label, ctrl in ctrls.items()}
+    rows = [_ej_row(label, value, EJ_UNIT) for label, value in ej.items()]
+    for label in SPSA_LABELS:
+        ratio = ej[label] / ej["LQR-Manual"]
+        rows.append(_ej_row(f"{label} / LQR-Manual E[J]", ratio, f"ratio of {EJ_UNIT}"))
+    return rows
+
+
+def _ej_row(controller: str, value: float, unit: str) -> dict[str, Any]:
+    return {"controller": controller, "structure": "RCO", "peak_hz": None,
+            "peak_hz_ours": None, "thesis": None, "ours": value, "unit": unit}  # fmt: skip
+
+
 @reproduction("table4.4", "Peak reductions of LQR-Manual and LQR-SPSA on the RCO and Structure#5")
 def table_4_4(out_dir: Path, options: dict[str, Any]) -> Reproduction:
     shared = out_dir.parent / "table4.3"
     source = shared if (shared / "tuning_result.json").is_file() else out_dir
     data = run_tuning(source, options)
-    tuned = np.asarray(data["psi_final"])
     extra = {**log_tuned_weights(out_dir.parent / "beyond4.8"), **j_optimal_weights()}
-    rows, frf = peak_rows(tuned, extra)
-    ctrls = _controllers(tuned, extra)
-    for label, ctrl in ctrls.items():
-        rows.append({"controller": label, "structure": "RCO", "peak_hz": None,
-                     "peak_hz_ours": None, "thesis": None, "ours": rco_expected_j(ctrl),
-                     "unit": "E[J] (4.18), 2.56 s"})  # fmt: skip
+    weights = table_weights(data, extra)
+    ctrls = _controllers(weights)
+    rows, frf = peak_rows(ctrls)
+    rows += expected_j_rows(ctrls)
     rows += per_trial_rows(source / "history.csv")
     fig = _plot_44(frf, out_dir / "fig4_6_frf.png")
+    scores = ", ".join(f"{v:.4f}" for v in data["J_final_expected_trials"])
     notes = [
         "FRFs: exact sampled-data closed loop (analysis.close_loop_sampled, ZOH) of the "
         "linearised structure + actuator, 20 kHz; reduction = closed - open at the open-loop "
         "peak (analysis.peaks, method same_frequency).",
-        f"LQR-SPSA = our tuning (mean Q, R of {data['trials']} trials): "
-        + ", ".join(f"{v:.4g}" for v in tuned),
+        f"LQR-SPSA = our tuned controller: the best of {data['trials']} SPSA trials (thesis "
+        f"method, ψ = Ψ0 abs(θ), Table 4.2 gains) by the exact E[J] of its final θ, trial "
+        f"{data['best_trial']}: Q, R = " + ", ".join(f"{v:.4g}" for v in weights["LQR-SPSA"]),
+        f"trials' exact E[J] at C_stop: {scores}",
+        "LQR-SPSA (mean weights) = the mean Q, R over the trials, as Table 4.3 reports: "
+        + ", ".join(f"{v:.4g}" for v in weights["LQR-SPSA (mean weights)"]),
         *(f"{k}: Q, R = " + ", ".join(f"{v:.4g}" for v in w) for k, w in extra.items()),
     ]
     return Reproduction("table4.4", "Main vibration suppression results", rows, [fig], notes)

@@ -14,6 +14,10 @@ disturbance; SPSA with the gains of Table 4.2. Loss modes:
 - ``"exact"``: the expectation of (4.18) over the disturbance for the same N samples,
   by Lyapunov equations (:mod:`.exact_loss`), noise-free (beyond the thesis);
 - ``"fmu"``: the FMU co-simulation itself (any rig, also non-linear or foreign ones).
+
+The tuned ψ (:func:`select_trial`): ``"best"`` (default) keeps the trial whose final θ has
+the lowest expected J, as an engineer keeps the best of several SPSA restarts; ``"mean"``
+designs from the mean of the trials' final ψ, as Table 4.3 reports. Both are recorded.
 """
 
 from __future__ import annotations
@@ -50,6 +54,11 @@ NOISE_MODES = ("independent", "common", "fixed")
 PSI0 = (1.0, 1.0, 1.0, 1.0, 1.0)  # Q0 = diag{1,1,1,1}, R0 = 1 (section 4.6.1)
 RCO_DURATION = 2.56  # s (section 4.6.3)
 PSI_NAMES = ("q1", "q2", "q3", "q4", "r")
+THETA_NAMES = tuple(f"theta_{i + 1}" for i in range(5))
+#: the tuned ψ: the best trial's final ψ, or the mean of all trials' (Table 4.3)
+SelectMode = Literal["best", "mean"]
+SELECT_MODES = ("best", "mean")
+SELECT_SEEDS = 8  # fresh disturbance records per trial when E[J] has no exact form
 
 
 # --------------------------------------------------------------------------- design
@@ -373,16 +382,62 @@ def _trial_job(args: tuple) -> pd.DataFrame:
 # --------------------------------------------------------------------------- many trials
 
 
+@dataclass(frozen=True)
+class Selection:
+    """How the tuned ψ was chosen from the trials (see :func:`select_trial`).
+
+    ``scores[i]``: the score of trial i's final θ, the exact E[J] (4.18) (``method``
+    "exact") or the mean J over the common ``seeds`` ("resampled"); ``mean_score``: the
+    same for the mean-ψ controller; ``best_trial``: the trial of the lowest score.
+    """
+
+    select: SelectMode
+    method: Literal["exact", "resampled"]
+    best_trial: int
+    scores: dict[int, float]
+    mean_score: float
+    seeds: tuple[int, ...] = ()
+
+    @property
+    def trial(self) -> int | None:
+        """The selected trial (None for "mean": no single trial)."""
+        return self.best_trial if self.select == "best" else None
+
+    @property
+    def score(self) -> float:
+        """The score of the selected ψ."""
+        return self.scores[self.best_trial] if self.select == "best" else self.mean_score
+
+
 @dataclass
 class TuningResult:
-    """All trials' histories and the mean final tuning parameters."""
+    """All trials' histories, the mean final ψ (Table 4.3) and the selected tuned ψ."""
 
     history: pd.DataFrame
-    psi_final: np.ndarray  # mean over trials of ψ at C_stop
+    psi_mean: np.ndarray  # mean over trials of ψ at C_stop (Table 4.3)
     settings: TuningSettings
     trials: int
     wall_time_s: float
     complete: bool = True
+    selection: Selection | None = None  # None: not selected, psi_tuned is psi_mean
+
+    @property
+    def psi_final(self) -> np.ndarray:
+        """The mean final ψ over the trials (kept name; see ``psi_tuned``)."""
+        return self.psi_mean
+
+    @property
+    def psi_trials(self) -> dict[int, np.ndarray]:
+        """Each trial's ψ at its last recorded iteration."""
+        return final_values(self.history, PSI_NAMES)
+
+    @property
+    def psi_tuned(self) -> np.ndarray:
+        """The tuned ψ: the selected trial's final ψ, or ``psi_mean`` for "mean"."""
+        sel = self.selection
+        if sel is None or sel.trial is None:
+            return self.psi_mean
+        return self.psi_trials[sel.trial]
 
     def mean_curve(self, column: str) -> pd.DataFrame:
         """Per iteration: mean, min and max over trials of one column."""
@@ -397,10 +452,82 @@ def merge_histories(parts: list[pd.DataFrame]) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True).sort_values(["trial", "iteration"])
 
 
+def _last_rows(history: pd.DataFrame) -> pd.DataFrame:
+    return history.sort_values(["trial", "iteration"]).groupby("trial").tail(1)
+
+
 def psi_final(history: pd.DataFrame) -> np.ndarray:
     """Mean over trials of ψ at each trial's last recorded iteration."""
-    last = history.sort_values("iteration").groupby("trial").tail(1)
-    return last[list(PSI_NAMES)].mean().to_numpy(dtype=float)
+    return _last_rows(history)[list(PSI_NAMES)].mean().to_numpy(dtype=float)
+
+
+def final_values(history: pd.DataFrame, columns: tuple[str, ...]) -> dict[int, np.ndarray]:
+    """Per trial, the given columns at its last recorded iteration."""
+    last = _last_rows(history)
+    values = last[list(columns)].to_numpy(dtype=float)
+    return {int(t): v for t, v in zip(last["trial"], values, strict=True)}
+
+
+# --------------------------------------------------------------------------- selection
+
+
+def selection_seeds(seed: int, n: int = SELECT_SEEDS) -> tuple[int, ...]:
+    """N disturbance seeds, the same for every trial (common random numbers), distinct
+    from the seeds of the tuning's own evaluations."""
+    return tuple(_eval_seed(seed, 2**32, j) for j in range(n))
+
+
+def _has_exact(loss: Any) -> bool:
+    """Whether ``loss.expected`` gives the exact E[J] (a linear rig, not mode "fmu")."""
+    return callable(getattr(loss, "expected", None)) and getattr(loss, "lin", True) is not None
+
+
+def _scorer(loss: Any, seeds: tuple[int, ...]) -> Callable[[np.ndarray], float]:
+    """θ -> exact E[J] if the loss has it, else the mean J over ``seeds``; inf if no design."""
+
+    def score(theta: np.ndarray) -> float:
+        try:
+            if not seeds:
+                return float(loss.expected(theta))
+            return float(np.mean([loss(theta, s) for s in seeds]))
+        except DesignError:
+            return math.inf
+
+    return score
+
+
+def select_trial(
+    loss: Any,
+    history: pd.DataFrame,
+    select: SelectMode = "best",
+    n_seeds: int = SELECT_SEEDS,
+    seed: int = 1,
+) -> Selection:
+    """Score every trial's final θ and the mean-ψ θ by their expected loss (4.18).
+
+    The exact E[J] where the loss has it (``RcoLoss.expected``, linear rigs); otherwise the
+    mean J over ``n_seeds`` fresh disturbance records shared by all candidates (common random
+    numbers), so the ranking is not decided by which trial drew the easier record.
+    """
+    check_select(select, n_seeds)
+    exact = _has_exact(loss)
+    seeds = () if exact else selection_seeds(seed, n_seeds)
+    score = _scorer(loss, seeds)
+    scores = {t: score(th) for t, th in final_values(history, THETA_NAMES).items()}
+    if not scores:
+        raise ConfigError("no trial recorded a final iterate to select from")
+    mean_score = score(loss.parametrization.to_theta(psi_final(history)))
+    best = min(scores, key=lambda t: (scores[t], t))
+    method = "exact" if exact else "resampled"
+    return Selection(select, method, best, scores, mean_score, seeds)
+
+
+def check_select(select: str, n_seeds: int) -> None:
+    """ConfigError on an unknown selection or a non-positive number of seeds."""
+    if select not in SELECT_MODES:
+        raise ConfigError(f"select must be one of {SELECT_MODES}, got {select!r}")
+    if n_seeds < 1:
+        raise ConfigError(f"the selection needs >= 1 seeds, got {n_seeds}")
 
 
 def tune(
@@ -411,11 +538,15 @@ def tune(
     seed: int = 1,
     trial_dir: Path | None = None,
     progress: bool = False,
+    select: SelectMode = "best",
+    select_seeds: int = SELECT_SEEDS,
 ) -> TuningResult:
-    """Run ``trials`` independent tuning trials in ``workers`` processes."""
+    """Run ``trials`` independent tuning trials in ``workers`` processes, then select the
+    tuned ψ (:func:`select_trial`)."""
     import time
 
     settings.check()
+    check_select(select, select_seeds)
     if trials < 1 or workers < 1:
         raise ConfigError(f"trials and workers must be >= 1, got {trials}, {workers}")
     t0 = time.perf_counter()
@@ -433,7 +564,9 @@ def tune(
         if bar is not None:
             bar.close()
     hist = merge_histories(parts)
-    return TuningResult(hist, psi_final(hist), settings, trials, time.perf_counter() - t0)
+    chosen = select_trial(loss, hist, select, select_seeds, seed)
+    wall = time.perf_counter() - t0
+    return TuningResult(hist, psi_final(hist), settings, trials, wall, selection=chosen)
 
 
 def _bar(total: int, enabled: bool) -> Any:
