@@ -31,6 +31,18 @@ Calibration (stated honestly; clamp, added-mass and sensor positions are not in 
   held in the clamp).
 * A (disturbance) and B = C (actuator, accelerometer) are chosen off the centreline so that
   bending and torsion modes are both excited and observed.
+* B = C of Structure#1-#3 is (220 mm, -70 mm), on the side of the centreline away from the
+  added mass M. The thesis does not give B, but its measurements constrain it: the same
+  controller reduced the first two peaks of every plate (Table 2.4, e.g. Structure#2's 225 Hz
+  by 9.6 dB and Structure#3's 215 Hz by 17.2 dB), so B cannot lie near a nodal line of the
+  first two modes of any of #1-#3. The mass moves the second mode's nodal line: the earlier
+  choice (220 mm, +70 mm) had |phi_B| at 13 % of the mode's maximum over the plate for
+  Structure#3's second mode (33 % for Structure#2's), and the single controller could not
+  reduce that peak by 6 dB. At (220 mm, -70 mm) |phi_B| of each of the first two modes is
+  >= 72 % of its maximum on all three plates (#1 85/72 %, #2 79/74 %, #3 73/76 %). x = 220 mm
+  keeps the actuator footprint off the free edge (x = 248 mm). The price: the third mode of
+  #2/#3 (403/380 Hz, not reported in the thesis) has its nodal line near the new B (11 %/2 %),
+  so it is barely controlled there (it is not amplified either).
 
 Damping: modal damping ratio zeta = 0.005 for every mode. The thesis gives no plate damping;
 all its lumped models (Table 3.1/4.1: 10.95/(2 sqrt(1e6*1.2)), Table 3.5, Structure#5,
@@ -182,6 +194,18 @@ def modal_model(spec: PlateSpec, f_max: float = F_MAX_KEEP) -> ModalModel:
     return ModalModel(spec, freq[keep], phi_a * sgn, phi_b * sgn, freq)
 
 
+def relative_amplitude(
+    spec: PlateSpec, pos: tuple[float, float], n_modes: int = 2, grid: tuple[int, int] = (61, 41)
+) -> np.ndarray:
+    """|phi_i(pos)| / max over the plate of |phi_i| for the first n_modes modes (0 = nodal)."""
+    k, m = assemble(spec)
+    vec = eigh(k, m)[1][:, :n_modes]
+    xs = np.linspace(0.0, spec.length, grid[0])
+    ys = np.linspace(-spec.width / 2.0, spec.width / 2.0, grid[1])
+    shapes = np.array([shape_row(spec, (x, y)) for x in xs for y in ys]) @ vec
+    return np.abs(shape_row(spec, pos) @ vec) / np.max(np.abs(shapes), axis=0)
+
+
 # --- the four plates -----------------------------------------------------------------------
 # Calibrated constants (rounded results of ``--calibrate``, see the module docstring).
 K_W_ROOT = 2.77e7  # N/m per m: clamp translational stiffness (fit to Structure#1 114-116/257 Hz)
@@ -190,7 +214,7 @@ ADDED_MASS = 0.685  # kg (Structure#2); Structure#3 carries two of them stacked
 MASS_POS = (0.099, 0.043)  # m (x from the root, y from the centreline): fit to Structure#2
 SPAN_4 = 0.490  # m: free span of Structure#4 between rigid clamps (fit to 224 Hz)
 CANT_A = (0.150, -0.060)  # m, Structure#1-#3 shaker / load cell (disturbance)
-CANT_B = (0.220, 0.070)  # m, Structure#1-#3 actuator = accelerometer (damping point)
+CANT_B = (0.220, -0.070)  # m, Structure#1-#3 actuator = accelerometer (damping point)
 PLATE4_A = (0.120, -0.030)  # m, Structure#4 disturbance
 PLATE4_B = (0.330, 0.030)  # m, Structure#4 actuator = accelerometer
 
@@ -315,6 +339,8 @@ def main() -> None:
             f"   A = {spec.point_a} m, B = C = {spec.point_b} m, measured peaks "
             f"{spec.measured} Hz, zeta = {ZETA}"
         )
+        rel = ", ".join(f"{r:.0%}" for r in relative_amplitude(spec, spec.point_b))
+        print(f"   |phi_B| of modes 1-2 relative to their maximum over the plate: {rel}")
         print("   mode   f [Hz]     phi_A [1/sqrt(kg)]  phi_B [1/sqrt(kg)]")
         for i, (f, pa, pb) in enumerate(zip(mm.freq, mm.phi_a, mm.phi_b, strict=True)):
             print(f"   {i + 1:4d} {f:9.2f}   {pa:+12.5f}        {pb:+12.5f}")

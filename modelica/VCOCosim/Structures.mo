@@ -164,36 +164,36 @@ Presets (Plate1..Plate4) extend this class with <code>n</code> and the arrays.</
     extends ModalStructure(n=9,
       f={114.993, 257.022, 486.228, 852.223, 1227.45, 1566.17, 1853.75, 2123.57, 2872.84},
       zeta={0.005, 0.005, 0.005, 0.005, 0.005, 0.005, 0.005, 0.005, 0.005},
-      phi_A={0.868499, -1.05094, -0.505891, -0.0797647, -1.06178, 0.0327639, 1.13843, 0.070641, -0.573024},
+      phi_A={0.868499, 1.05094, -0.505891, 0.0797647, -1.06178, 0.0327639, -1.13843, 0.070641, -0.573024},
       phi_B={1.43395, 1.39234, 0.701834, 1.3793, 0.336777, 0.959662, 1.0128, 0.928039, 0.263169});
     annotation(Documentation(info="<html>
 <p>Structure#1 (Fig. 2.6) and Structure#S4: no added mass. Modes: 115.0 and 257.0 Hz (measured 114-116 and 256-257 Hz, Tables 2.4, 4.5), then 486, 852, 1227, 1566, 1854, 2124, 2873 Hz.</p>
 <p>Derived by <code>scripts/derive_plate_models.py</code>: Rayleigh-Ritz on a Kirchhoff plate (E = 70 GPa, nu = 0.33, rho = 2700 kg/m3, h = 10 mm) with Legendre-polynomial trial functions (an elastic root clamp for #1-#3, rigid clamps for #4), point masses for the added weights, mass-normalised modes, all modes up to 3 kHz kept (9 for Structure#1-#3, 7 for Structure#4; Ritz frequencies converged to 0.2 %) (the controlled band is 50-1000 Hz). Modal damping ratio 0.5 % for every mode: the thesis gives no plate damping, and all its lumped models (Tables 3.1, 3.5, 4.1, 5.2, Structure#5) have a damping ratio of about 0.5 %.</p>
-<p>Cantilever Structure#1-#3: clamped along a 190 mm edge, 248 mm free. The clamp is elastic: distributed springs k_w = 2.77e7 N/m per m (translation) and k_theta = 3.65e5 N m/rad per m (rotation) along the root, a two-parameter calibration fitted to Structure#1's first two peaks (a rigid clamp gives 139/413 Hz). Coordinates (x from the root, y from the centreline): disturbance A = (150 mm, -60 mm), actuator B = accelerometer C = (220 mm, 70 mm); the added mass of #2/#3 sits at M = (99 mm, 43 mm), fitted to Structure#2's two peaks. Positions are not given in the thesis.</p></html>"));
+<p>Cantilever Structure#1-#3: clamped along a 190 mm edge, 248 mm free. The clamp is elastic: distributed springs k_w = 2.77e7 N/m per m (translation) and k_theta = 3.65e5 N m/rad per m (rotation) along the root, a two-parameter calibration fitted to Structure#1's first two peaks (a rigid clamp gives 139/413 Hz). Coordinates (x from the root, y from the centreline): disturbance A = (150 mm, -60 mm), actuator B = accelerometer C = (220 mm, -70 mm), on the side away from the added mass (B must see the first two modes of every plate, Table 2.4); the added mass of #2/#3 sits at M = (99 mm, 43 mm), fitted to Structure#2's two peaks. Positions are not given in the thesis.</p></html>"));
   end Plate1;
 
   block Plate2 "Cantilever plate with a 0.685 kg mass (Structure#2)"
     extends ModalStructure(n=9,
       f={105.015, 227.079, 403.332, 816.378, 1192.3, 1483.69, 1758.09, 2123.45, 2371.38},
       zeta={0.005, 0.005, 0.005, 0.005, 0.005, 0.005, 0.005, 0.005, 0.005},
-      phi_A={0.7465, -1.06064, -0.638479, -0.0153483, -0.849558, 0.624159, 1.18509, 0.0794696, -0.0625782},
-      phi_B={1.34166, 0.714891, 1.47356, 1.45422, 0.359959, 0.863668, 0.370026, 0.957404, 0.975032});
+      phi_A={0.7465, 1.06064, -0.638479, 0.0153483, -0.849558, 0.624159, -1.18509, 0.0794696, -0.0625782},
+      phi_B={1.22466, 1.60348, 0.232197, 1.48674, 0.406869, 0.535314, 1.30625, 0.921857, 0.0250681});
     annotation(Documentation(info="<html>
 <p>Structure#2 (Fig. 2.7): 0.685 kg point mass at M = (99 mm, 43 mm). Modes: 105.0 and 227.1 Hz (measured 105 and 225-228 Hz, Tables 2.4, 4.6), then 403, 816, 1192, 1484, 1758, 2123, 2371 Hz.</p>
 <p>Derived by <code>scripts/derive_plate_models.py</code>: Rayleigh-Ritz on a Kirchhoff plate (E = 70 GPa, nu = 0.33, rho = 2700 kg/m3, h = 10 mm) with Legendre-polynomial trial functions (an elastic root clamp for #1-#3, rigid clamps for #4), point masses for the added weights, mass-normalised modes, all modes up to 3 kHz kept (9 for Structure#1-#3, 7 for Structure#4; Ritz frequencies converged to 0.2 %) (the controlled band is 50-1000 Hz). Modal damping ratio 0.5 % for every mode: the thesis gives no plate damping, and all its lumped models (Tables 3.1, 3.5, 4.1, 5.2, Structure#5) have a damping ratio of about 0.5 %.</p>
-<p>Cantilever Structure#1-#3: clamped along a 190 mm edge, 248 mm free. The clamp is elastic: distributed springs k_w = 2.77e7 N/m per m (translation) and k_theta = 3.65e5 N m/rad per m (rotation) along the root, a two-parameter calibration fitted to Structure#1's first two peaks (a rigid clamp gives 139/413 Hz). Coordinates (x from the root, y from the centreline): disturbance A = (150 mm, -60 mm), actuator B = accelerometer C = (220 mm, 70 mm); the added mass of #2/#3 sits at M = (99 mm, 43 mm), fitted to Structure#2's two peaks. Positions are not given in the thesis.</p></html>"));
+<p>Cantilever Structure#1-#3: clamped along a 190 mm edge, 248 mm free. The clamp is elastic: distributed springs k_w = 2.77e7 N/m per m (translation) and k_theta = 3.65e5 N m/rad per m (rotation) along the root, a two-parameter calibration fitted to Structure#1's first two peaks (a rigid clamp gives 139/413 Hz). Coordinates (x from the root, y from the centreline): disturbance A = (150 mm, -60 mm), actuator B = accelerometer C = (220 mm, -70 mm), on the side away from the added mass (B must see the first two modes of every plate, Table 2.4); the added mass of #2/#3 sits at M = (99 mm, 43 mm), fitted to Structure#2's two peaks. Positions are not given in the thesis.</p></html>"));
   end Plate2;
 
   block Plate3 "Cantilever plate with a 1.37 kg mass (Structure#3)"
     extends ModalStructure(n=9,
       f={96.209, 209.66, 380.3, 806.923, 1180.46, 1458.61, 1739.82, 2123.41, 2302.32},
       zeta={0.005, 0.005, 0.005, 0.005, 0.005, 0.005, 0.005, 0.005, 0.005},
-      phi_A={0.643967, -1.08175, -0.703996, 0.004815, -0.773104, 0.764705, 1.15121, 0.0831427, 0.0377815},
-      phi_B={1.23335, 0.293831, 1.70609, 1.45839, 0.348681, 0.779722, 0.212372, 0.969509, 1.06316});
+      phi_A={0.643967, 1.08175, -0.703996, -0.004815, -0.773104, 0.764705, -1.15121, 0.0831427, -0.0377815},
+      phi_B={1.05003, 1.71444, 0.046216, 1.50829, 0.427019, 0.425084, 1.34534, 0.919141, 0.0458734});
     annotation(Documentation(info="<html>
 <p>Structure#3 (Fig. 2.8): 1.37 kg (two stacked 0.685 kg weights) at M. Modes: 96.2 and 209.7 Hz against the measured 97 and 216 Hz of Table 4.7 (Table 2.4 prints 190 Hz for the first peak, taken as a misprint of Table 4.7's 97 Hz); this plate is a prediction, not a fit. Then 380, 807, 1180, 1459, 1740, 2123, 2302 Hz.</p>
 <p>Derived by <code>scripts/derive_plate_models.py</code>: Rayleigh-Ritz on a Kirchhoff plate (E = 70 GPa, nu = 0.33, rho = 2700 kg/m3, h = 10 mm) with Legendre-polynomial trial functions (an elastic root clamp for #1-#3, rigid clamps for #4), point masses for the added weights, mass-normalised modes, all modes up to 3 kHz kept (9 for Structure#1-#3, 7 for Structure#4; Ritz frequencies converged to 0.2 %) (the controlled band is 50-1000 Hz). Modal damping ratio 0.5 % for every mode: the thesis gives no plate damping, and all its lumped models (Tables 3.1, 3.5, 4.1, 5.2, Structure#5) have a damping ratio of about 0.5 %.</p>
-<p>Cantilever Structure#1-#3: clamped along a 190 mm edge, 248 mm free. The clamp is elastic: distributed springs k_w = 2.77e7 N/m per m (translation) and k_theta = 3.65e5 N m/rad per m (rotation) along the root, a two-parameter calibration fitted to Structure#1's first two peaks (a rigid clamp gives 139/413 Hz). Coordinates (x from the root, y from the centreline): disturbance A = (150 mm, -60 mm), actuator B = accelerometer C = (220 mm, 70 mm); the added mass of #2/#3 sits at M = (99 mm, 43 mm), fitted to Structure#2's two peaks. Positions are not given in the thesis.</p></html>"));
+<p>Cantilever Structure#1-#3: clamped along a 190 mm edge, 248 mm free. The clamp is elastic: distributed springs k_w = 2.77e7 N/m per m (translation) and k_theta = 3.65e5 N m/rad per m (rotation) along the root, a two-parameter calibration fitted to Structure#1's first two peaks (a rigid clamp gives 139/413 Hz). Coordinates (x from the root, y from the centreline): disturbance A = (150 mm, -60 mm), actuator B = accelerometer C = (220 mm, -70 mm), on the side away from the added mass (B must see the first two modes of every plate, Table 2.4); the added mass of #2/#3 sits at M = (99 mm, 43 mm), fitted to Structure#2's two peaks. Positions are not given in the thesis.</p></html>"));
   end Plate3;
 
   block Plate4 "Aluminium plate 548 x 100 x 10 mm supported at both ends (Structure#4 / S5)"

@@ -27,9 +27,9 @@ M0, K0, C0 = 0.2031, 3518.0, 1.186  # Table 2.1
 
 #: Exact sampled-data reductions [dB] at the open-loop peaks in 50-1000 Hz (gamma = 0.97).
 PLATE_TABLE = {
-    "plate1": [(115.8, -17.40), (257.4, -13.87), (486.3, -4.19), (852.7, -7.33)],
-    "plate2": [(105.8, -16.86), (227.2, -7.01), (403.6, -12.10), (818.4, -7.35)],
-    "plate3": [(97.0, -16.08), (209.6, -1.74), (380.7, -14.19)],
+    "plate1": [(115.8, -17.39), (257.4, -13.88), (486.0, -4.13), (707.6, 0.07), (853.5, -7.05)],
+    "plate2": [(105.7, -15.75), (227.6, -16.22), (402.9, -0.66)],
+    "plate3": [(96.7, -14.11), (210.3, -17.40)],
     "plate4": [(224.0, -11.14), (616.4, -8.19), (717.8, -6.16)],
 }
 
@@ -204,15 +204,7 @@ def test_plate_loop_stable_peak_table_and_no_amplification(plates, preset) -> No
         ("plate2", 0),
         ("plate2", 1),
         ("plate3", 0),
-        pytest.param(
-            "plate3",
-            1,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="open: 210 Hz mode nearly nodal at B (phi_B = 0.29) needs ~150-200 N s/m"
-                " of in-band damping; (2.38) gives ~36 N s/m at gamma = 0.97 (-1.7 dB)",
-            ),
-        ),
+        ("plate3", 1),
         ("plate4", 0),
         ("plate4", 1),
     ],

@@ -206,6 +206,18 @@ def test_plate_peaks_near_measured() -> None:
         assert all(b > a for a, b in zip(f, f[1:], strict=False)), name
 
 
+def test_plate_damping_point_sees_first_two_modes() -> None:
+    """Table 2.4: one controller reduced both first peaks of Structure#1-#3 (e.g. #3's 215 Hz
+    by 17.2 dB), so B = C is far from the nodal lines of those modes on every plate."""
+    der = ref._derivation()
+    for spec in der.plate_specs()[:3]:
+        assert spec.point_b == der.CANT_B == (0.220, -0.070)
+        assert min(der.relative_amplitude(spec, spec.point_b)) >= 0.70, spec.name
+    # the earlier choice (220 mm, +70 mm) was nearly nodal on Structure#3's second mode
+    plate3 = der.plate_specs()[2]
+    assert der.relative_amplitude(plate3, (0.220, 0.070))[1] < 0.15
+
+
 # --- FMU simulations ------------------------------------------------------------------------
 
 #: parameters changed from the defaults in the FMU runs (start values), so that the time

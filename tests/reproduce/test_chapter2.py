@@ -51,11 +51,22 @@ def test_plates_rows_and_no_amplification(plates_rows):
 
 def test_plates_first_two_peaks_reduced_by_6_db(plates_rows):
     peaks = [r for r in plates_rows if r.get("peak_hz") is not None]
-    misses = [(r["structure"], r["peak_hz"]) for r in peaks if r["ours"] > -6.0]
-    assert misses in ([], [("#3", 209.6)]), misses
+    misses = [
+        (r["structure"], r["peak_hz"], round(r["ours"], 2)) for r in peaks if r["ours"] > -6.0
+    ]
+    assert misses == [], misses
 
 
-@pytest.mark.xfail(strict=True, reason="plate3's 210 Hz mode is near a node at B: -1.7 dB")
-def test_plate3_second_peak_reduced_by_6_db(plates_rows):
-    second = [r for r in plates_rows if r["structure"] == "#3" and r.get("peak_hz")][1]
-    assert second["ours"] <= -6.0
+def test_plates_acceptance_line(plates_rows):
+    """Issue 4: the single h2hinf controller reduces both first peaks of every plate model by
+    >= 6 dB and amplifies no peak in 50-1000 Hz by more than 1 dB."""
+    for label in ("#1", "#2", "#3", "#4"):
+        mine = [r for r in plates_rows if r["structure"] == label]
+        first_two = [r for r in mine if r.get("peak_hz") is not None]
+        assert len(first_two) == 2, label
+        assert first_two[0]["peak_hz"] < first_two[1]["peak_hz"], label
+        assert all(50.0 <= r["peak_hz"] <= 1000.0 for r in first_two), label
+        assert max(r["ours"] for r in first_two) <= -6.0, (label, first_two)
+        (at_peak,) = [r for r in mine if r.get("quantity", "").endswith("closed-loop peak")]
+        assert 50.0 <= at_peak["at_hz"] <= 1000.0, label
+        assert at_peak["ours"] <= 1.0, (label, at_peak)
