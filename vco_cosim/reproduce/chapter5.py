@@ -304,6 +304,7 @@ def plot_traces(traces: dict, path: Path) -> Path:
             t = (np.arange(tr[c].size) + 1) * 1000 / FS
             ax.plot(t, tr[c], color=colors[c], lw=0.8, label=c)
         ax.set_title(label)
+        ax.set_yscale("log")  # the controlled traces sit an order below the passive one
         ax.set_xlabel("time [s]")
         ax.set_ylabel("L̂ (5.7) [(m/s^2)^2 s]")
         ax.grid(True, alpha=0.3)
