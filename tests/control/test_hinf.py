@@ -221,11 +221,27 @@ def test_uncertainty_weights_match_3_5_to_3_8() -> None:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="#3.1 stays (marginally) stable at (50, -50) on the SDOF rig; see the margin test",
+    reason="#3.1 stays (marginally) stable at (50, -50) on the SDOF rig; no weight family "
+    "at -31.3 +- 1 dB nominal fails there (see the aggressive-design test)",
 )
 def test_c31_fails_at_stiff_underdamped_actuator(c31) -> None:
     nominal = reduction(c31)
     assert radius(c31, 0.5, -0.5) >= 1.0 or reduction(c31, 0.5, -0.5) >= nominal + 10.0
+
+
+@pytest.mark.parametrize(
+    "weights",
+    [{"sigma": 1.0}, {"q_v": 1e-6, "Q": 3e-5, "sigma": 0.3}],
+    ids=["ours-sigma-1", "thesis-z-structure"],
+)
+def test_c31_fragility_needs_a_more_aggressive_design(weights) -> None:
+    """The thesis's failure mode exists, but only beyond its nominal -31.3 dB: ours with
+    sigma = 1 (-36.6 dB) and the thesis's z = [R u; Q y_a] at Q/R = 3e-5 (-36.0 dB) are
+    unstable at (50, -50), through the stiffened, under-damped actuator mode near 26 Hz."""
+    c = design_hinf(weights, TS, ActuatorParams(), VCOParams())
+    assert reduction(c) < -35.0
+    assert radius(c, 0.5, -0.5) > 1.0
+    assert radius(c) < 1.0
 
 
 def test_c31_margin_is_thin_near_the_50_percent_corners(c31) -> None:

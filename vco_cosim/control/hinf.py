@@ -18,7 +18,12 @@ sets the loop gain; 3.8 gives the thesis's -31.3 dB at the 146 Hz peak of the Ta
 the nominal actuator resonance and is therefore fragile to k0/c0 errors.  On the SDOF rig
 it is stable at the +-50 % corners but with no margin: unstable from ErC = -66 % at
 ErK = +50 %, ErC = -52 % at ErK = -50 %, ErK = +67 % at ErC = -50 %; on its own design
-plant (2.8) with k0, c0 +-50 % it has unstable members (see the tests).
+plant (2.8) with k0, c0 +-50 % it has unstable members (see the tests).  The thesis's
+"unstable at (50, -50)" is not reproduced by any weighting we tried at -31.3 +- 1 dB
+nominal: ours (q_v, sigma, R), the thesis's own z = [R u; Q y_a] of (3.14)-(3.15) at its
+Q/R = 2.3e-5 (sigma = 0.65: -31.5 dB, stable at all corners), ours + Q y_a (Q <= 2.5e-3;
+from 2.6e-3 the nominal rig is unstable).  In every family the corner fails through the
+physical actuator mode near 26 Hz, and only from about -35.5 dB nominal on.
 
 kind "hinf-robust" (#3.2): Fig. 3.2.  As #3.1 plus the uncertainty channel w_e -> [W1 y_a;
 W2 y_a] of (3.5)-(3.8) at k_e = c_e = 50 % (3.1)-(3.2), and a control-effort weight rising
