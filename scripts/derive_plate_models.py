@@ -202,8 +202,13 @@ def relative_amplitude(
     vec = eigh(k, m)[1][:, :n_modes]
     xs = np.linspace(0.0, spec.length, grid[0])
     ys = np.linspace(-spec.width / 2.0, spec.width / 2.0, grid[1])
-    shapes = np.array([shape_row(spec, (x, y)) for x in xs for y in ys]) @ vec
-    return np.abs(shape_row(spec, pos) @ vec) / np.max(np.abs(shapes), axis=0)
+    bx = np.array([b[0] for b in _basis_x(spec, xs)])  # (nx, len(xs))
+    by = np.array([b[0] for b in _basis_y(spec, ys)])  # (ny, len(ys))
+    # w(x_p, y_q) = sum_ij c_ij X_i(x_p) Y_j(y_q), c ordered as shape_row's kron(X, Y)
+    peak = [
+        np.max(np.abs(bx.T @ vec[:, i].reshape(spec.nx, spec.ny) @ by)) for i in range(n_modes)
+    ]
+    return np.abs(shape_row(spec, pos) @ vec) / np.array(peak)
 
 
 # --- the four plates -----------------------------------------------------------------------
