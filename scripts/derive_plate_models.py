@@ -205,9 +205,7 @@ def relative_amplitude(
     bx = np.array([b[0] for b in _basis_x(spec, xs)])  # (nx, len(xs))
     by = np.array([b[0] for b in _basis_y(spec, ys)])  # (ny, len(ys))
     # w(x_p, y_q) = sum_ij c_ij X_i(x_p) Y_j(y_q), c ordered as shape_row's kron(X, Y)
-    peak = [
-        np.max(np.abs(bx.T @ vec[:, i].reshape(spec.nx, spec.ny) @ by)) for i in range(n_modes)
-    ]
+    peak = [np.max(np.abs(bx.T @ vec[:, i].reshape(spec.nx, spec.ny) @ by)) for i in range(n_modes)]
     return np.abs(shape_row(spec, pos) @ vec) / np.array(peak)
 
 
