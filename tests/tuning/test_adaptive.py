@@ -150,3 +150,6 @@ def test_bad_parameters_raise():
         adaptive(gain=3)
     with pytest.raises(DesignError, match="'a'"):
         adaptive(a=-1.0)
+    for key in ("relative", "guard"):
+        with pytest.raises(DesignError, match=f"'{key}' must be true or false"):
+            adaptive(**{key: "false"})

@@ -42,6 +42,7 @@ from vco_cosim.control.design import (
     reject_unknown,
     require_nyquist,
     take_band,
+    take_bool,
     take_float,
     take_floats,
 )
@@ -336,8 +337,8 @@ def design_adaptive_lqr(
         m=_take_int(p, "m", t.m), lower=float(p.pop("lower", t.lower)),
         upper=float(p.pop("upper", t.upper)),
         theta0=tuple(float(v) for v in p.pop("theta0", t.theta0)),
-        seed=_take_int(p, "seed", t.seed), guard=bool(p.pop("guard", False)),
-        relative=bool(p.pop("relative", False)),
+        seed=_take_int(p, "seed", t.seed), guard=take_bool(p, "guard", False),
+        relative=take_bool(p, "relative", False),
     )  # fmt: skip
     reject_unknown(p, "adaptive-lqr")
     require_nyquist(sample_time, band)

@@ -169,6 +169,14 @@ def take_floats(
     return out
 
 
+def take_bool(params: dict[str, Any], key: str, default: bool) -> bool:
+    """Pop a true/false switch; anything but a bool (e.g. the string "false") is refused."""
+    value = params.pop(key, default)
+    if not isinstance(value, bool):
+        raise DesignError(f"parameter {key!r} must be true or false, got {value!r}")
+    return value
+
+
 def reject_unknown(params: dict[str, Any], kind: str) -> None:
     """DesignError naming any parameter a kind did not consume."""
     if params:
