@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+#: every example that is one rig configuration (campaign and tuning files have own tests)
+RIG_EXAMPLES = tuple(
+    sorted(p.stem for p in EXAMPLES.glob("*.toml") if not p.stem.startswith(("campaign_", "tune_")))
+)
 
 
 class LinearController:

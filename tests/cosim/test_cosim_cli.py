@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from cosim_helpers import max_rel_error, replay
+from cosim_helpers import RIG_EXAMPLES, max_rel_error, replay
 
 from vco_cosim.cli import main
 from vco_cosim.control.base import DiscreteStateSpaceController
@@ -170,20 +170,7 @@ def test_bench_json_reports_both_loops(fmus, capsys) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "name",
-    [
-        "rco_lqr",
-        "structure5_lqr",
-        "vendor_frame",
-        "vendor_frame_me",
-        "rco_me",
-        "rig_sdof_lqr",
-        "rco_sine140",
-        "csv_disturbance",
-        "s2_adaptive",
-    ],
-)
+@pytest.mark.parametrize("name", RIG_EXAMPLES)
 def test_examples_run(fmus, tmp_path, name) -> None:
     out = tmp_path / name
     assert (

@@ -7,13 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cosim_helpers import EXAMPLES, RIG_EXAMPLES
 
 from vco_cosim.cosim.config import RigConfig, load_config
 from vco_cosim.cosim.presets import list_presets
 from vco_cosim.cosim.signals import DisturbanceSpec, disturbance_samples, rng_streams
 from vco_cosim.errors import ConfigError
-
-EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 FULL = {
     "simulation": {"step": 5e-5, "duration": 2.0, "seed": 1},
@@ -142,18 +141,6 @@ def test_sweep_and_sine_signals() -> None:
     )
     crossings = np.flatnonzero(np.diff(np.signbit(sweep[-2001:])))  # last 0.1 s ~ 950 Hz
     assert 170 < crossings.size < 210
-
-
-RIG_EXAMPLES = (
-    "rco_lqr",
-    "structure5_lqr",
-    "vendor_frame",
-    "vendor_frame_me",
-    "rco_me",
-    "rig_sdof_lqr",
-    "rco_sine140",
-    "csv_disturbance",
-)
 
 
 @pytest.mark.parametrize("name", RIG_EXAMPLES)
