@@ -24,13 +24,13 @@ import copy
 import hashlib
 import itertools
 import json
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from vco_cosim.cosim.config import SECTIONS, RigConfig
 from vco_cosim.errors import ConfigError, DesignError, VcoCosimError
+from vco_cosim.tomlfile import read_toml
 
 SWEEP_KEYS = ("base", "grid", "list", "description")
 _SUBTABLES = ("parameters", "ports")
@@ -97,12 +97,7 @@ def _set(doc: dict[str, Any], key: str, value: Any) -> None:
 def load_sweep(path: str | Path) -> Sweep:
     """Read and check a sweep file (ConfigError naming the file and key on bad input)."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such sweep file")
-    try:
-        doc = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path.name}: not valid TOML ({exc})") from None
+    doc = read_toml(path, "sweep file")
     unknown = sorted(set(doc) - set(SWEEP_KEYS))
     if unknown:
         raise ConfigError(
@@ -125,10 +120,7 @@ def _base(path: Path, doc: dict[str, Any]) -> tuple[Path, dict[str, Any]]:
     base_path = (path.resolve().parent / name).resolve()
     if not base_path.is_file():
         raise ConfigError(f"{path.name}: base: no such configuration file {base_path}")
-    try:
-        return base_path, tomllib.loads(base_path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{base_path.name}: not valid TOML ({exc})") from None
+    return base_path, read_toml(base_path)
 
 
 def _grid_runs(path: Path, grid: Any) -> list[dict[str, Any]]:

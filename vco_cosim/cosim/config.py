@@ -11,7 +11,6 @@ from __future__ import annotations
 import copy
 import math
 import re
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +18,7 @@ from typing import Any
 
 from vco_cosim.cosim.signals import DISTURBANCE_KINDS, DisturbanceSpec
 from vco_cosim.errors import ConfigError
+from vco_cosim.tomlfile import read_toml
 
 DEFAULT_STEP = 5e-5
 DEFAULT_DIVERGENCE_BOUND = 1e6  # m/s^2 on |a|: far above any controlled response
@@ -126,11 +126,7 @@ def load_config(path: str | Path) -> RigConfig:
     if path.suffix.lower() in (".ssd", ".ssp"):
         data = config_from_ssp(path, {})
     else:
-        try:
-            data = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{path.name}: not valid TOML ({exc})") from None
-        data = expand_ssp(data, base_dir)
+        data = expand_ssp(read_toml(path), base_dir)
     return RigConfig.from_dict(data, source=path.name, base_dir=base_dir)
 
 

@@ -49,6 +49,7 @@ from typing import Any
 from vco_cosim.cosim.signals import RECORD_SIGNALS
 from vco_cosim.errors import ConfigError
 from vco_cosim.regress.tube import Tolerance
+from vco_cosim.tomlfile import read_toml
 
 SIGNALS = RECORD_SIGNALS
 DEFAULT_SIGNALS = ("acceleration", "control", "displacement", "force")
@@ -119,13 +120,7 @@ def deep_merge(base: dict[str, Any], top: dict[str, Any], level: int = 0) -> dic
 def load_suite(path: str | Path) -> Suite:
     """Read and check a suite file (errors name the file, the case and the key)."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such suite file")
-    try:
-        doc = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path.name}: not valid TOML ({exc})") from None
-    return _SuiteReader(path.resolve()).read(doc)
+    return _SuiteReader(path.resolve()).read(read_toml(path, "suite file"))
 
 
 class _SuiteReader:

@@ -38,6 +38,7 @@ from vco_cosim.control.kalman import DEFAULT_NOISE_RATIO, kalman_gain
 from vco_cosim.control.lqr import discretize, lqg_compensator, lqr_gain
 from vco_cosim.errors import ConfigError, DesignError
 from vco_cosim.report.plots import save_png
+from vco_cosim.tomlfile import read_toml
 from vco_cosim.tuning.exact_loss import finite_horizon_expected_loss
 from vco_cosim.tuning.gains import TABLE_4_2, OfflineSettings, Parametrization
 from vco_cosim.tuning.linear_rig import LinearRig, limit_blas_threads, simulate_linear
@@ -223,17 +224,10 @@ TUNING_KEYS = ("a", "c", "A", "alpha", "gamma", "theta0", "iterations", "trials"
 
 def load_tuning_config(path: Path) -> tuple[Any, dict[str, Any]]:
     """(RigConfig, [tuning] table) of a TOML file; [tuning] is optional."""
-    import tomllib
-
     from vco_cosim.cosim.config import RigConfig
 
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such configuration file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path.name}: not valid TOML ({exc})") from None
+    data = read_toml(path)
     tuning = data.pop("tuning", {})
     if not isinstance(tuning, dict):
         raise ConfigError(f"{path.name}: [tuning] must be a table")
