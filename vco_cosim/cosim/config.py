@@ -62,6 +62,12 @@ class ActuatorSpec(SlaveSpec):
     #: prefix of the actuator's parameters inside a monolithic rig FMU
     rig_prefix: str = "act."
 
+    @property
+    def parameter_names(self) -> dict[str, str]:
+        """The FMU parameter behind each of the design's m0, k0, c0 (Table 2.1)."""
+        return {"m0": self.mass_parameter, "k0": self.stiffness_parameter,
+                "c0": self.damping_parameter}  # fmt: skip
+
 
 @dataclass
 class RigConfig:

@@ -208,11 +208,7 @@ def _actuator_models(
 ) -> tuple[dict[str, float], dict[str, float]]:
     """(nominal m0/k0/c0 for the design, parameters of the simulated actuator)."""
     where = f"{cfg.source}: [actuator]"
-    names = {
-        "m0": spec.mass_parameter,
-        "k0": spec.stiffness_parameter,
-        "c0": spec.damping_parameter,
-    }
+    names = spec.parameter_names
     nominal = {}
     for key, pname in names.items():
         nominal[key] = params.get(pname, _start_value(slave, pname, f"{where} {key}"))
@@ -226,11 +222,7 @@ def _nominal_from_preset(cfg: RigConfig, spec: ActuatorSpec) -> dict[str, float]
     """Nominal actuator of a monolithic rig: from the [actuator] preset, not simulated."""
     res = _resolve(cfg, spec)
     merged = {**res.defaults, **res.parameters}
-    names = {
-        "m0": spec.mass_parameter,
-        "k0": spec.stiffness_parameter,
-        "c0": spec.damping_parameter,
-    }
+    names = spec.parameter_names
     out = {}
     for key, pname in names.items():
         if pname not in merged:
@@ -249,11 +241,7 @@ def _rig_actuator(cfg: RigConfig, rig: Slave, nominal: dict[str, float]) -> dict
     """The simulated actuator inside a rig FMU (``act.m0`` ...): nominal with ErK, ErC."""
     spec = cfg.actuator
     factors = {"m0": 1.0, "k0": 1.0 + spec.stiffness_error, "c0": 1.0 + spec.damping_error}
-    names = {
-        "m0": spec.mass_parameter,
-        "k0": spec.stiffness_parameter,
-        "c0": spec.damping_parameter,
-    }
+    names = spec.parameter_names
     out = {}
     for key, pname in names.items():
         full = f"{spec.rig_prefix}{pname}"
