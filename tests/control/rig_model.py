@@ -30,11 +30,12 @@ class Rig:
     D: np.ndarray
 
 
-def chain_rig(masses, springs, dampers, dist_mass: int) -> Rig:
+def chain_rig(masses, springs, dampers, dist_mass: int, erk: float = 0.0, erc: float = 0.0) -> Rig:
     """Chain ground-(k_n,c_n)-m_n-...-(k_1,c_1)-m_1 with the actuator on m_1.
 
     masses[i], springs[i], dampers[i] for i = 0..n-1: spring i joins mass i to mass i+1
-    (the last one to ground). Disturbance force on mass ``dist_mass``.
+    (the last one to ground). Disturbance force on mass ``dist_mass``. The simulated
+    actuator has k0 (1 + erk), c0 (1 + erc) (ErK, ErC of Table 3.2).
     """
     n = len(masses)
     kmat = np.zeros((n + 1, n + 1))
@@ -48,7 +49,7 @@ def chain_rig(masses, springs, dampers, dist_mass: int) -> Rig:
                 mat[i, j] -= val
                 mat[j, i] -= val
     # actuator: proof mass is DOF n, spring k0 to mass 0
-    for mat, val in ((kmat, K0), (cmat, C0)):
+    for mat, val in ((kmat, K0 * (1.0 + erk)), (cmat, C0 * (1.0 + erc))):
         mat[0, 0] += val
         mat[n, n] += val
         mat[0, n] -= val
@@ -63,9 +64,10 @@ def chain_rig(masses, springs, dampers, dist_mass: int) -> Rig:
     return Rig(a, b, a[m : m + 1, :].copy(), b[m : m + 1, :].copy())
 
 
-def rco() -> Rig:
-    """RCO (Table 4.1): m = 1.2 kg, k = 1e6 N/m, c = 10.95 Ns/m; disturbance on the mass."""
-    return chain_rig([1.2], [1.0e6], [10.95], dist_mass=0)
+def rco(erk: float = 0.0, erc: float = 0.0) -> Rig:
+    """RCO (Table 4.1) = the SDOF of Table 3.1: m = 1.2 kg, k = 1e6 N/m, c = 10.95 Ns/m;
+    disturbance on the mass; actuator errors ErK, ErC as fractions."""
+    return chain_rig([1.2], [1.0e6], [10.95], dist_mass=0, erk=erk, erc=erc)
 
 
 def structure5() -> Rig:

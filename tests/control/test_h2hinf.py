@@ -22,8 +22,6 @@ from vco_cosim.vco import ActuatorParams, VCOParams
 ACT, VCO = ActuatorParams(), VCOParams()
 TS = 5e-5
 BAND = (100.0, 200.0)
-M1, K1, C1 = 1.2, 1.0e6, 10.95  # Table 3.1
-M0, K0, C0 = 0.2031, 3518.0, 1.186  # Table 2.1
 
 #: Exact sampled-data reductions [dB] at the open-loop peaks in 50-1000 Hz (gamma = 0.97).
 PLATE_TABLE = {
@@ -32,20 +30,6 @@ PLATE_TABLE = {
     "plate3": [(96.7, -14.11), (210.3, -17.40)],
     "plate4": [(224.0, -11.14), (616.4, -8.19), (717.8, -6.16)],
 }
-
-
-def sdof_rig() -> rm.Rig:
-    """Table 3.1 SDOF with the Table 2.1 actuator; states [x1, v1, x0, v0], inputs [u, d]."""
-    a = np.array(
-        [
-            [0.0, 1.0, 0.0, 0.0],
-            [-(K1 + K0) / M1, -(C1 + C0) / M1, K0 / M1, C0 / M1],
-            [0.0, 0.0, 0.0, 1.0],
-            [K0 / M0, C0 / M0, -K0 / M0, -C0 / M0],
-        ]
-    )
-    b = np.array([[0.0, 0.0], [-1.0 / M1, 1.0 / M1], [0.0, 0.0], [1.0 / M0, 0.0]])
-    return rm.Rig(a, b, a[1:2].copy(), b[1:2].copy())
 
 
 def mats(c):
@@ -142,8 +126,8 @@ def test_tighter_gamma_costs_h2(ctrl, loose) -> None:
 
 def test_discrete_block_on_the_sdof_rig(ctrl) -> None:
     """Sampled loop stable; reduction at the 146 Hz peak (no thesis figure for this kind)."""
-    assert rm.spectral_radius(sdof_rig(), mats(ctrl), TS) < 1.0
-    red = rm.peak_reduction_db(sdof_rig(), mats(ctrl), TS, BAND)["at_open_peak"]
+    assert rm.spectral_radius(rm.rco(), mats(ctrl), TS) < 1.0
+    red = rm.peak_reduction_db(rm.rco(), mats(ctrl), TS, BAND)["at_open_peak"]
     assert red == pytest.approx(-11.33, abs=0.05)
 
 

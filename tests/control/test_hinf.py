@@ -21,29 +21,15 @@ from vco_cosim.vco import ActuatorParams, VCOParams
 from vco_cosim.vco.model import design_plant
 
 TS = 5e-5
-M1, K1, C1 = 1.2, 1.0e6, 10.95  # Table 3.1
-M0, K0, C0 = 0.2031, 3518.0, 1.186  # Table 2.1
+M1, K1 = 1.2, 1.0e6  # Table 3.1
+K0, C0 = rm.K0, rm.C0  # Table 2.1
 CORNERS = [(0.5, 0.5), (0.5, -0.5), (-0.5, 0.5), (-0.5, -0.5)]
 BAND = (100.0, 200.0)
 
 
 def sdof_rig(erk: float = 0.0, erc: float = 0.0) -> rm.Rig:
-    """Table 3.1 SDOF with the Table 2.1 actuator (k0 (1 + erk), c0 (1 + erc)).
-
-    States [x1, v1, x0, v0]; inputs [u, d]; output a1 = v1'. Actuator force on the host
-    F = k0 (x0 - x1) + c0 (v0 - v1) - u; proof mass m0 x0'' = -F.
-    """
-    k0, c0 = K0 * (1 + erk), C0 * (1 + erc)
-    a = np.array(
-        [
-            [0.0, 1.0, 0.0, 0.0],
-            [-(K1 + k0) / M1, -(C1 + c0) / M1, k0 / M1, c0 / M1],
-            [0.0, 0.0, 0.0, 1.0],
-            [k0 / M0, c0 / M0, -k0 / M0, -c0 / M0],
-        ]
-    )
-    b = np.array([[0.0, 0.0], [-1.0 / M1, 1.0 / M1], [0.0, 0.0], [1.0 / M0, 0.0]])
-    return rm.Rig(a, b, a[1:2].copy(), b[1:2].copy())
+    """Table 3.1 SDOF with the Table 2.1 actuator (k0 (1 + erk), c0 (1 + erc))."""
+    return rm.rco(erk, erc)
 
 
 def mats(c):
