@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from vco_cosim.atomic import write_text
 from vco_cosim.reproduce import available, run_reproduction
 
 NAME = "reproduce"
@@ -39,9 +40,7 @@ def run(args: argparse.Namespace) -> int:
     result = run_reproduction(args.id, out, {"quick": args.quick})
     table = pd.DataFrame(result.rows)
     csv_path = out / f"{args.id}.csv"
-    tmp = csv_path.with_suffix(".csv.tmp")
-    table.to_csv(tmp, index=False)
-    tmp.replace(csv_path)
+    write_text(csv_path, table.to_csv(index=False))
     if args.json:
         print(json.dumps(result.as_json(), indent=2))
         return 0
