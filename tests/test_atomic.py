@@ -30,3 +30,19 @@ def test_folder_replaced_whole_on_success_and_kept_on_error(tmp_path):
         raise KeyboardInterrupt
     assert [p.name for p in out.iterdir()] == ["y.csv"]
     assert [p.name for p in tmp_path.iterdir()] == ["run"]
+
+
+def test_write_json_and_csv_round_trip_and_leave_no_temporary(tmp_path) -> None:
+    import json
+
+    import pandas as pd
+
+    from vco_cosim.atomic import write_csv, write_json
+
+    doc = {"a": [1.5, 2], "b": "x"}
+    write_json(tmp_path / "d" / "doc.json", doc)
+    assert json.loads((tmp_path / "d" / "doc.json").read_text()) == doc
+    frame = pd.DataFrame({"k": [0, 1], "J": [0.25, 1.0 / 3.0]})
+    write_csv(tmp_path / "d" / "t.csv", frame)
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "d" / "t.csv"), frame)
+    assert sorted(p.name for p in (tmp_path / "d").iterdir()) == ["doc.json", "t.csv"]

@@ -25,6 +25,7 @@ from typing import Any
 
 import pandas as pd
 
+from vco_cosim.atomic import write_csv, write_json
 from vco_cosim.errors import ConfigError
 from vco_cosim.tuning.gains import OfflineSettings
 
@@ -171,7 +172,7 @@ def _tune(args: argparse.Namespace, loss: Any, settings: Any, trials: int, seed:
     finally:
         if result is None:  # interrupted or failed: keep what the trials recorded
             parts = [pd.read_csv(p) for p in sorted(trial_dir.glob("trial_*.csv"))]
-            _write_csv(merge_histories(parts), out / "history.csv")
+            write_csv(out / "history.csv", merge_histories(parts))
             print(f"vco-cosim tune: partial history written to {out / 'history.csv'}",
                   file=sys.stderr)  # fmt: skip
     _write_outputs(out, result, loss, settings, cfg, seed)
@@ -179,18 +180,12 @@ def _tune(args: argparse.Namespace, loss: Any, settings: Any, trials: int, seed:
     return 0
 
 
-def _write_csv(frame: pd.DataFrame, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    frame.to_csv(tmp, index=False)
-    tmp.replace(path)
-
-
 def _write_outputs(out: Path, result: Any, loss: Any, settings: Any, cfg: Any, seed: int) -> None:
     from vco_cosim.control.base import save_controller
     from vco_cosim.control.design import design_controller
     from vco_cosim.tuning.rco import plot_history
 
-    _write_csv(result.history, out / "history.csv")
+    write_csv(out / "history.csv", result.history)
     d = loss.designer
     params = {**d.params(result.psi_tuned), "band_hz": list(cfg.band)}
     ctrl = design_controller("lqr", params, d.sample_time, d.actuator, d.vco)
@@ -201,9 +196,7 @@ def _write_outputs(out: Path, result: Any, loss: Any, settings: Any, cfg: Any, s
     save_controller(ctrl, out / "controller.json")
     plot_history(result.history, out / "tuning.png")
     summary = _summary(result, loss, settings)
-    tmp = out / ".summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2) + "\n")
-    tmp.replace(out / "summary.json")
+    write_json(out / "summary.json", summary)
     print(json.dumps(summary, indent=2))
     print(_selection_line(sel))
     print(f"written: {out / 'controller.json'}, {out / 'history.csv'}, {out / 'tuning.png'}")

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from vco_cosim.atomic import write_json
 from vco_cosim.reproduce import Reproduction, reproduction
 
 THESIS_43 = {"J0": 2.0176, "J_final": 0.8462, "q1": 3.0521, "q2": 4.0298, "q3": 13.8072,
@@ -93,7 +94,7 @@ def run_tuning(out_dir: Path, options: dict[str, Any]) -> dict[str, Any]:
     res.history.to_csv(out_dir / "history.csv", index=False)
     plot_history(res.history, out_dir / "fig4_3_tuning.png")
     data = _summarise(res, loss, key)
-    _write_json(cache, data)
+    write_json(cache, data)
     return data
 
 
@@ -118,12 +119,6 @@ def _summarise(res: Any, loss: Any, key: dict[str, Any]) -> dict[str, Any]:
         "wall_time_s": res.wall_time_s,
         "trials": res.trials,
     }
-
-
-def _write_json(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    tmp.replace(path)
 
 
 @reproduction("table4.3", "SPSA tuning of the VCO-based LQR with the RCO (mean of 16 trials)")

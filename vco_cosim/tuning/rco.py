@@ -32,7 +32,7 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
-from vco_cosim.atomic import atomic_path
+from vco_cosim.atomic import write_csv
 from vco_cosim.control.base import DiscreteStateSpaceController
 from vco_cosim.control.kalman import DEFAULT_NOISE_RATIO, kalman_gain
 from vco_cosim.control.lqr import discretize, lqg_compensator, lqr_gain
@@ -294,11 +294,6 @@ def _row(trial: int, k: int, theta: np.ndarray, psi: np.ndarray, j: float, rec: 
     return [trial, k, *theta, *psi, j, jp, jm, bool(rej)]
 
 
-def _write_atomic(frame: pd.DataFrame, path: Path) -> None:
-    with atomic_path(path) as tmp:
-        frame.to_csv(tmp, index=False)
-
-
 def _eval_seed(seed: int, trial: int, k: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(trial), int(k), 4_18]).generate_state(1)[0])
 
@@ -340,7 +335,7 @@ def run_trial(
             rec = None if last else opt.step()
             rows.append(_row(trial, k, theta, loss.psi(theta), j, rec))
             if out_csv is not None and k % flush_every == 0:
-                _write_atomic(pd.DataFrame(rows, columns=history_columns()), out_csv)
+                write_csv(out_csv, pd.DataFrame(rows, columns=history_columns()))
             if progress is not None and not last:
                 progress(1)
             if stop is not None and stop.is_set():
@@ -348,7 +343,7 @@ def run_trial(
     finally:
         frame = pd.DataFrame(rows, columns=history_columns())
         if out_csv is not None:
-            _write_atomic(frame, out_csv)
+            write_csv(out_csv, frame)
     return frame
 
 
