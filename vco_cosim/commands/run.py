@@ -62,10 +62,9 @@ def summary_document(result: SimulationResult, config_path: Path, raw: dict) -> 
 
 def write_plots(result: SimulationResult, folder: Path) -> None:
     """acceleration.png and control.png (versus time)."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from vco_cosim.report.plots import save_png
 
     df = result.data
     specs = (
@@ -81,7 +80,8 @@ def write_plots(result: SimulationResult, folder: Path) -> None:
         ),
     )
     for name, columns, ylabel in specs:
-        fig, ax = plt.subplots(figsize=(8, 3.5), layout="constrained")
+        fig = Figure(figsize=(8, 3.5), layout="constrained")
+        ax = fig.subplots()
         for column, label in columns:
             ax.plot(df["time"], df[column], lw=0.6, label=label)
         ax.set_xlabel("time [s]")
@@ -91,8 +91,7 @@ def write_plots(result: SimulationResult, folder: Path) -> None:
         ax.set_title(
             ("stable" if result.stable else "UNSTABLE") + f" - {result.message}", fontsize=8
         )
-        fig.savefig(folder / name, dpi=110)
-        plt.close(fig)
+        save_png(fig, folder / name, dpi=110)
 
 
 def write_theta_plot(history: pd.DataFrame, path: Path) -> Path:

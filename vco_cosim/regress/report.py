@@ -10,10 +10,14 @@ from __future__ import annotations
 import html
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from vco_cosim.atomic import atomic_folder
 from vco_cosim.regress.runner import CaseOutcome, SuiteOutcome
 from vco_cosim.regress.tube import SignalCheck
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 HEADER = ("case", "signal", "max violation", "x tol", "at t [s]", "result")
 
@@ -91,26 +95,22 @@ def _plots(outcome: SuiteOutcome, folder: Path) -> dict[tuple[str, str], str]:
     failing = [(case, c) for case in outcome.cases for c in case.checks if not c.passed]
     if not failing:
         return {}
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from vco_cosim.report.plots import save_png
 
     folder.mkdir()
     out = {}
     for case, check in failing:
         name = _plot_name(case.name, check.signal)
-        fig = _figure(plt, case.name, check)
-        fig.savefig(folder / name, dpi=90)
-        plt.close(fig)
+        save_png(_figure(case.name, check), folder / name, dpi=90)
         out[(case.name, check.signal)] = f"plots/{name}"
     return out
 
 
-def _figure(plt, case: str, c: SignalCheck):
-    fig, (ax, bx) = plt.subplots(
-        2, 1, figsize=(8, 4.8), sharex=True, layout="constrained", height_ratios=(3, 1)
-    )
+def _figure(case: str, c: SignalCheck) -> Figure:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 4.8), layout="constrained")
+    ax, bx = fig.subplots(2, 1, sharex=True, height_ratios=(3, 1))
     ax.fill_between(
         c.time, c.lower, c.upper, color="tab:blue", alpha=0.25, lw=0, label="tolerance tube"
     )
