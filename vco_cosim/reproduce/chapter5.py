@@ -63,6 +63,8 @@ TUNED_LABEL = "VCO-LQR-A (c = 0.3, relative a = 0.04)"
 #: VCO-LQR-A settings beyond Table 5.1 (see the module docstring)
 ADAPTIVE_TUNED: dict[str, Any] = {"c": 0.3, "a": 0.04, "relative": True}
 CONTROLLERS = ("none", "VCO-LQR-C", "VCO-LQR-A", TUNED_LABEL)
+#: column of THESIS_53 each controller is compared with (both VCO-LQR-A with the thesis's)
+THESIS_COLUMN = {"none": 0, "VCO-LQR-C": 1, "VCO-LQR-A": 2, TUNED_LABEL: 2}
 ADAPTIVE = ("VCO-LQR-A", TUNED_LABEL)
 FS = 20_000.0
 H = 1.0 / FS
@@ -255,9 +257,9 @@ def _rows(results: list[dict], labels: list[str], snr_db: float | None) -> list[
     noise = "none" if snr_db is None else f"{snr_db:g} dB SNR"
     for label in labels:
         res = [r for r in results if r["structure"] == label]
-        for i, name in enumerate(CONTROLLERS):
+        for name in CONTROLLERS:
             sums = np.array([r["sum"][name] for r in res])
-            thesis = THESIS_53[label][min(i, 2)] if snr_db is None else None  # A: both
+            thesis = THESIS_53[label][THESIS_COLUMN[name]] if snr_db is None else None
             rows.append({"structure": label, "controller": name, "sensor_noise": noise,
                          "trials": len(res), "thesis": thesis, "ours": float(np.mean(sums)),
                          "sem": _sem(sums), "unit": "(m/s^2)^2 s"})  # fmt: skip
