@@ -113,7 +113,10 @@ def test_rerun_replaces_the_folder_and_failure_leaves_it(fmus, tmp_path: Path) -
             "frame.F",
             "[structure.ports] force_input: variable 'frame.F' not found in vendor_frame.fmu",
         ),
-        ("sensor.a", "force_input: variable 'sensor.a' has causality 'output'"),
+        (
+            "sensor.a",
+            "force_input: variable 'sensor.a' of vendor_frame.fmu has causality 'output'",
+        ),
     ],
 )
 def test_bad_port_map_is_one_line(vendor_fmus, tmp_path, capsys, force, message) -> None:

@@ -2,8 +2,12 @@
 
 The roles are a contract (docs/architecture.md): a structure takes force and gives motion,
 an actuator takes motion and gives force, a rig takes the coil command and the
-disturbance and gives motion. A port map binds each role to a variable name of one FMU;
-:func:`bind_ports` checks that the variable exists, is Real and has the right causality.
+disturbance and gives motion. A port map binds each role to a variable name of one FMU.
+:func:`bind_ports` is the one place every config, SSP rig and command binds through: it
+checks that the variable exists and can carry the signal, i.e. causality input (or
+output), type Real, variability continuous. The master sets every input and reads every
+output at each communication step, so a discrete, tunable or constant variable, or an
+Integer/Boolean/String/Enumeration one, is refused before anything runs.
 """
 
 from __future__ import annotations
@@ -12,6 +16,22 @@ from dataclasses import dataclass
 
 from vco_cosim.cosim.slaves import Variable
 from vco_cosim.errors import ConfigError
+
+#: FMI types a port may have: FMI 2.0 ``Real`` (and FMI 3.0 ``Float64``)
+REAL_TYPES = ("Real", "Float64")
+
+#: what each port carries, for messages
+PORT_SIGNALS: dict[str, str] = {
+    "force_input": "force input",
+    "disturbance_input": "disturbance force input",
+    "command_input": "coil command input",
+    "host_displacement": "host displacement input",
+    "host_velocity": "host velocity input",
+    "displacement": "displacement output",
+    "velocity": "velocity output",
+    "acceleration": "acceleration output",
+    "force_output": "force output",
+}
 
 #: role -> (required roles as (name, direction)); direction "in" = FMU input
 ROLE_PORTS: dict[str, dict[str, str]] = {
@@ -127,15 +147,27 @@ def _check_variable(
     var = variables.get(name)
     if var is None:
         raise ConfigError(f"{where} {key}: variable '{name}' not found in {fmu_name}")
-    if var.type != "Real":
-        raise ConfigError(f"{where} {key}: variable '{name}' is {var.type}, not Real")
-    expected = "input" if direction == "in" else "output"
-    if var.causality != expected:
+    problem = port_problem(var, direction)
+    if problem:
+        signal = PORT_SIGNALS.get(key, "port")
+        expected = "input" if direction == "in" else "output"
         raise ConfigError(
-            f"{where} {key}: variable '{name}' has causality '{var.causality}' in "
-            f"{fmu_name}, but this port needs an {expected}"
+            f"{where} {key}: variable '{name}' of {fmu_name} {problem}; the {signal} "
+            f"needs a continuous Real {expected}"
         )
     return var
+
+
+def port_problem(var: Variable, direction: str) -> str:
+    """What keeps ``var`` from being a port of ``direction`` ("in"/"out"), or ""."""
+    expected = "input" if direction == "in" else "output"
+    if var.causality != expected:
+        return f"has causality '{var.causality}'"
+    if var.type not in REAL_TYPES:
+        return f"is {var.type}, not Real"
+    if var.variability != "continuous":
+        return f"has variability '{var.variability}' (it changes only at events)"
+    return ""
 
 
 def _check_distinct(bound: dict[str, Variable], where: str) -> None:
