@@ -200,3 +200,14 @@ def test_dask_cluster_gives_the_local_rows(grid_sweep: Path, tmp_path: Path) -> 
     pd.testing.assert_frame_equal(local, dask)
     row = json.loads(next((tmp_path / "dask" / "runs").glob("*.json")).read_text())
     assert row["status"] == "ok"
+
+
+def test_folders_given_as_sweep_or_base_are_called_folders(tmp_path: Path, capsys) -> None:
+    (tmp_path / "base_dir").mkdir()
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('base = "base_dir"\n[grid]\n"simulation.seed" = [1]\n')
+    with pytest.raises(ConfigError, match=r"s.toml: base: is a folder, not a configuration"):
+        load_sweep(sweep)
+    assert main(["campaign", str(tmp_path / "base_dir"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "base_dir: is a folder, not a sweep file" in err and "no such" not in err

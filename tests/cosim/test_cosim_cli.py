@@ -193,3 +193,41 @@ def test_adaptive_run_writes_its_theta_history(fmus, tmp_path) -> None:
     last = hist.iloc[-1][[f"theta_next_{i}" for i in range(4)]].to_numpy(dtype=float)
     assert summary["theta_final"] == pytest.approx(list(last), abs=0.0)
     assert np.any(last != 0.0)
+
+
+@pytest.mark.parametrize(
+    ("case", "needle"),
+    [
+        ("config", "folder: is a folder, not a configuration file"),
+        ("controller", "folder: is a folder, not a controller file"),
+        ("fmu", "[structure] fmu: is a folder, not a file"),
+        ("csv", "[disturbance] path: is a folder, not a file"),
+        ("ssp", "folder: is a folder, not an SSP/SSD file"),
+    ],
+)
+def test_folder_given_as_a_file_is_called_a_folder(tmp_path, capsys, case, needle) -> None:
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    rig = write(tmp_path, rco(controller='kind = "none"'))
+    bodies = {
+        "fmu": f'[structure]\nfmu = "{folder}"\n',
+        "csv": f'[structure]\npreset = "rco"\n[disturbance]\nkind = "csv"\npath = "{folder}"\n',
+        "ssp": f'ssp = "{folder.name}"\n',
+    }
+    argv = ["run", str(rig), "--out", str(tmp_path / "out")]
+    if case == "config":
+        argv[1] = str(folder)
+    elif case == "controller":
+        argv += ["--controller", str(folder)]
+    else:
+        argv[1] = str(write(tmp_path, bodies[case], name=f"{case}.toml"))
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+    assert "no such" not in err[0]
+
+
+def test_inspect_of_a_folder_says_it_is_a_folder(tmp_path, capsys) -> None:
+    assert main(["inspect", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "is a folder, not a file" in err and "unpacked" in err and "no such" not in err

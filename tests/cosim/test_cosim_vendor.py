@@ -103,12 +103,14 @@ def test_input_mapped_to_an_output_is_refused(vendor_fmus) -> None:
     ports = {**PORTS, "force_input": "sensor.a"}
     with pytest.raises(
         ConfigError,
-        match=r"force_input: variable 'sensor.a' has causality "
-        r"'output'.*needs an input",
+        match=r"force_input: variable 'sensor.a' of vendor_frame.fmu has causality "
+        r"'output'.*needs a continuous Real input",
     ):
         build_rig(vendor_config(vendor_fmus["cs"], ports=ports))
     ports = {**PORTS, "acceleration": "shaker.F"}
-    with pytest.raises(ConfigError, match="acceleration: variable 'shaker.F' has causality"):
+    with pytest.raises(
+        ConfigError, match="acceleration: variable 'shaker.F' of vendor_frame.fmu has causality"
+    ):
         build_rig(vendor_config(vendor_fmus["cs"], ports=ports))
 
 

@@ -30,7 +30,7 @@ from typing import Any
 
 from vco_cosim.cosim.config import SECTIONS, RigConfig
 from vco_cosim.errors import ConfigError, DesignError, VcoCosimError
-from vco_cosim.tomlfile import read_toml
+from vco_cosim.tomlfile import file_problem, read_toml
 
 SWEEP_KEYS = ("base", "grid", "list", "description")
 _SUBTABLES = ("parameters", "ports")
@@ -118,8 +118,9 @@ def _base(path: Path, doc: dict[str, Any]) -> tuple[Path, dict[str, Any]]:
     if not isinstance(name, str):
         raise ConfigError(f"{path.name}: base: missing (the base rig configuration file)")
     base_path = (path.resolve().parent / name).resolve()
-    if not base_path.is_file():
-        raise ConfigError(f"{path.name}: base: no such configuration file {base_path}")
+    problem = file_problem(base_path, "configuration file")
+    if problem:
+        raise ConfigError(f"{path.name}: base: {problem}: {base_path}")
     return base_path, read_toml(base_path)
 
 

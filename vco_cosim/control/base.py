@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vco_cosim.atomic import write_text
 from vco_cosim.errors import ConfigError, SimulationError
+from vco_cosim.tomlfile import file_problem
 
 
 @runtime_checkable
@@ -179,6 +180,9 @@ def save_controller(controller: DiscreteStateSpaceController, path: str | Path) 
 def load_controller(path: str | Path) -> DiscreteStateSpaceController:
     """Read controller.json (ConfigError naming the file on bad content)."""
     path = Path(path)
+    problem = file_problem(path, "controller file")
+    if problem:
+        raise ConfigError(f"{path}: {problem}")
     try:
         data = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as exc:

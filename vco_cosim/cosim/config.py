@@ -18,7 +18,7 @@ from typing import Any
 
 from vco_cosim.cosim.signals import DISTURBANCE_KINDS, DisturbanceSpec
 from vco_cosim.errors import ConfigError
-from vco_cosim.tomlfile import read_toml
+from vco_cosim.tomlfile import file_problem, read_toml
 
 DEFAULT_STEP = 5e-5
 DEFAULT_DIVERGENCE_BOUND = 1e6  # m/s^2 on |a|: far above any controlled response
@@ -126,8 +126,9 @@ def load_config(path: str | Path) -> RigConfig:
     from vco_cosim.cosim.ssp import config_from_ssp, expand_ssp
 
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such configuration file")
+    problem = file_problem(path, "configuration file")
+    if problem:
+        raise ConfigError(f"{path}: {problem}")
     base_dir = path.resolve().parent
     if path.suffix.lower() in (".ssd", ".ssp"):
         data = config_from_ssp(path, {})
@@ -278,8 +279,8 @@ class _Parser:
         spec = spec_cls(role=role, section=section, preset=preset)
         if fmu:
             spec.fmu = (self.base_dir / fmu).resolve()
-            if not spec.fmu.is_file():
-                raise self.err(section, "fmu", f"no such file {spec.fmu}")
+            if file_problem(spec.fmu):
+                raise self.err(section, "fmu", f"{file_problem(spec.fmu)}: {spec.fmu}")
         spec.ports = self.ports(section, self.table(t, "ports") if "ports" in t else {})
         spec.parameters = self.parameters(section, t.get("parameters", {}))
         spec.interface = self.string(section, t, "interface", "auto", INTERFACES)
@@ -374,8 +375,8 @@ class _Parser:
             if path is None:
                 raise self.err(s, "path", 'missing (kind = "csv" needs a file)')
             spec = _replace(spec, path=(self.base_dir / path).resolve())
-            if not spec.path.is_file():
-                raise self.err(s, "path", f"no such file {spec.path}")
+            if file_problem(spec.path):
+                raise self.err(s, "path", f"{file_problem(spec.path)}: {spec.path}")
         return spec
 
     def sensor(self, t: dict[str, Any], cfg: RigConfig) -> None:

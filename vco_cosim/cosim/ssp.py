@@ -56,6 +56,7 @@ from typing import Any
 from lxml import etree
 
 from vco_cosim.errors import ConfigError
+from vco_cosim.tomlfile import file_problem
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -120,8 +121,9 @@ class _Source:
 def load_ssp(path: str | Path, *, validate: bool = True) -> dict[str, Any]:
     """The ``[structure]``/``[actuator]`` tables (or a ``[rig]`` table) of an SSD or SSP."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such SSP/SSD file")
+    problem = file_problem(path, "SSP/SSD file")
+    if problem:
+        raise ConfigError(f"{path}: {problem}")
     if path.suffix.lower() == ".ssp" or zipfile.is_zipfile(path):
         try:
             with zipfile.ZipFile(path) as zf:

@@ -18,6 +18,7 @@ from fmpy import read_model_description
 from fmpy.model_description import ModelDescription
 
 from vco_cosim.errors import FmuError
+from vco_cosim.tomlfile import file_problem
 
 
 def platform_folder() -> str:
@@ -40,8 +41,11 @@ def _fmi_version(path: Path, archive: zipfile.ZipFile) -> str:
 
 
 def _check_archive(path: Path) -> None:
-    if not path.is_file():
-        raise FmuError(f"{path}: no such file")
+    problem = file_problem(path)
+    if path.is_dir():
+        problem += " (an FMU is the zip archive, not its unpacked folder)"
+    if problem:
+        raise FmuError(f"{path}: {problem}")
     if not zipfile.is_zipfile(path):
         raise FmuError(f"{path}: not an FMU (not a zip archive)")
     with zipfile.ZipFile(path) as archive:
