@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from vco_cosim.atomic import atomic_path, write_text
+from vco_cosim.campaign.scheduler import connect_client
 from vco_cosim.campaign.sweep import Sweep, apply_overrides, run_id
 from vco_cosim.errors import ConfigError, VcoCosimError
 from vco_cosim.jsonutil import json_safe
@@ -204,17 +205,9 @@ def _local(jobs: list[Job], workers: int) -> Iterator[dict[str, Any]]:
 
 
 def connect(address: str, timeout: float = SCHEDULER_TIMEOUT_S) -> Any:
-    """A dask.distributed Client on ``address``, or VcoCosimError within ``timeout`` s."""
-    try:
-        from dask.distributed import Client
-    except ImportError as exc:  # pragma: no cover - a declared dependency
-        raise VcoCosimError(f"--scheduler needs dask.distributed ({exc})") from None
-    try:
-        return Client(address, timeout=f"{timeout}s")
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise VcoCosimError(
-            f"cannot reach the Dask scheduler at {address!r} within {timeout:g} s ({exc})"
-        ) from None
+    """A dask.distributed Client on ``address``, or VcoCosimError within ``timeout`` s,
+    whatever listens there (:mod:`vco_cosim.campaign.scheduler`)."""
+    return connect_client(address, timeout)
 
 
 def _dask(jobs: list[Job], client: Any) -> Iterator[dict[str, Any]]:
