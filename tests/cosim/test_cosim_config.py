@@ -75,6 +75,19 @@ def test_impossible_values_name_the_key(changes: dict, message: str) -> None:
         parse(changes)
 
 
+@pytest.mark.parametrize(("m", "duration"), [(None, 0.05), (1000, 0.0999), (600, 0.05)])
+def test_adaptive_run_shorter_than_one_spsa_iteration_is_refused(m, duration) -> None:
+    controller = {"kind": "adaptive-lqr", **({} if m is None else {"m": m})}
+    n = round(duration / 5e-5)
+    with pytest.raises(ConfigError) as info:
+        parse({"simulation": {"duration": duration}, "controller": controller})
+    message = str(info.value)
+    assert message.startswith(f"rig.toml: [controller] m = {m or 1000}: ")
+    assert f"the run has {n} ([simulation] duration {duration:g} s" in message
+    ok = parse({"simulation": {"duration": 2 * (m or 1000) * 5e-5}, "controller": controller})
+    assert ok.controller["kind"] == "adaptive-lqr"
+
+
 def test_fs_must_be_above_the_band() -> None:
     with pytest.raises(ConfigError, match=r"\[band\] high: 1000 Hz is not below the Nyquist"):
         parse({"simulation": {"step": 1e-3, "duration": 1.0}})

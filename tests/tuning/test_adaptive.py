@@ -153,3 +153,11 @@ def test_bad_parameters_raise():
     for key in ("relative", "guard"):
         with pytest.raises(DesignError, match=f"'{key}' must be true or false"):
             adaptive(**{key: "false"})
+
+
+def test_fast_loops_refuse_a_run_shorter_than_one_iteration():
+    cfg = rig_config("s1", duration=0.05)  # 1000 samples < 2 m = 2000
+    with pytest.raises(DesignError, match="the run has 1000"):
+        run_adaptive_linear(LinearRig.from_config(cfg), adaptive(), duration=0.05)
+    with build_rig(cfg) as rig, pytest.raises(DesignError, match="m = 1000"):
+        run_adaptive_fmu(rig, adaptive(), 0.05)

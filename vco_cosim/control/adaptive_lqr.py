@@ -76,6 +76,27 @@ class OnlineTuning:
     enabled: bool = True  # False: θ stays at θ0 (a fixed gain (1 + θ0) K_initial)
 
 
+def samples_per_iteration(m: int) -> int:
+    """Samples one online NLSPSA iteration takes: (5.7) is measured over m samples at
+    θ_k + c Δ_k and over m more at θ_k - c Δ_k before (5.5)-(5.6) update θ and (5.8) the
+    gain, so 2 m."""
+    return 2 * m
+
+
+def run_length_problem(m: int, n_samples: int, run: str = "") -> str:
+    """Why a run of ``n_samples`` (described by ``run``) cannot adapt with evaluations of
+    ``m`` samples, or "": shorter than one iteration (:func:`samples_per_iteration`), θ
+    never leaves θ_0."""
+    need = samples_per_iteration(m)
+    if n_samples >= need:
+        return ""
+    return (
+        f"m = {m}: one SPSA iteration (5.5)-(5.8) needs 2 m = {need} samples, the run has "
+        f"{n_samples}{f' ({run})' if run else ''}: the gain would never adapt; lower m to "
+        f"at most {n_samples // 2} or lengthen the run"
+    )
+
+
 def design_loop_radius(plant: DesignPlant, K: np.ndarray, L: np.ndarray, Ts: float) -> float:
     """Spectral radius of the sampled closed loop of the design plant (2.8), the observer
     and the gain K, with the plant sampled by the compensator's own (Tustin) map.
@@ -204,6 +225,12 @@ class AdaptiveLQRController:
     @state.setter
     def state(self, value: np.ndarray) -> None:
         self._s = np.asarray(value, dtype=float).copy()
+
+    def require_samples(self, n_samples: int) -> None:
+        """DesignError when a run of ``n_samples`` is too short to adapt (with tuning on)."""
+        problem = run_length_problem(self.tuning.m, n_samples) if self.tuning.enabled else ""
+        if problem:
+            raise DesignError(problem)
 
     @property
     def samples_to_switch(self) -> int:

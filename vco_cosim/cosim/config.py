@@ -215,6 +215,7 @@ class _Parser:
         cfg.disturbance = self.disturbance(self.table(d, "disturbance"), cfg)
         self.sensor(self.table(d, "sensor"), cfg)
         cfg.controller = self.controller(self.table(d, "controller"))
+        self.adaptation(cfg)
         cfg.vco = self.vco(self.table(d, "vco"))
         return cfg
 
@@ -389,6 +390,20 @@ class _Parser:
             self.keys("controller", t, ("kind",))
         self.number("controller", t, "gain_scale", 1.0, math.isfinite, "finite")
         return {"kind": kind, **{k: v for k, v in t.items() if k != "kind"}}
+
+    def adaptation(self, cfg: RigConfig) -> None:
+        """An online-tuned controller must complete one SPSA iteration within the run."""
+        if cfg.controller.get("kind") != "adaptive-lqr":
+            return
+        from vco_cosim.control.adaptive_lqr import OnlineTuning, run_length_problem
+
+        m = cfg.controller.get("m", OnlineTuning.m)
+        if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+            return  # the design names a bad m itself
+        run = f"[simulation] duration {cfg.duration:g} s at step {cfg.step:g} s"
+        problem = run_length_problem(m, cfg.n_steps, run)
+        if problem:
+            raise ConfigError(f"{self.source}: [controller] {problem}")
 
     def vco(self, t: dict[str, Any]) -> dict[str, float]:
         self.keys("vco", t, ("mv", "kv", "cv"))

@@ -59,6 +59,7 @@ def run_adaptive_linear(
     ``disturbance``: samples d_0..d_n instead of the rig's signal (the noise keeps its seed).
     """
     n = lin.n_steps(duration)
+    controller.require_samples(n)
     dist, noise = lin.signals(n, lin.seed if seed is None else seed, noise_std)
     if disturbance is not None:
         dist = _checked(disturbance, n)
@@ -97,6 +98,7 @@ def run_adaptive_fmu(
 
     h = float(rig.step)
     n = int(round(duration / h))
+    controller.require_samples(n)
     d_rng, s_rng = rng_streams(rig.seed if seed is None else seed)
     dist = disturbance_samples(rig.disturbance, n, h, d_rng, rig.band)
     std = rig.sensor_noise_std if noise_std is None else float(noise_std)
