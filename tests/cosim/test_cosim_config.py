@@ -61,7 +61,7 @@ def test_the_issue_example_parses() -> None:
         ({"structure": {"parameters": {"k": "stiff"}}}, r"parameters\] k: must be a number"),
         ({"structure": {"interface": "fmi3"}}, r"\[structure\] interface: must be one of"),
         ({"structure": {"fmu": "x.fmu"}}, r"\[structure\] fmu: give either preset or fmu"),
-        ({"actuator": {"stiffness_error": -1.5}}, r"\[actuator\] stiffness_error: must be > -1"),
+        ({"actuator": {"stiffness_error": -1.5}}, r"\[actuator\] stiffness_error: -1.5 \(-150 %\)"),
         ({"actuator": {"gain": 2}}, r"\[actuator\] gain: unknown key"),
         ({"sensor": {"noise_std": -0.1}}, r"\[sensor\] noise_std: must be >= 0"),
         ({"band": {"low": 50.0, "high": 12000.0}}, r"\[band\] high: 12000 Hz is not below"),

@@ -2,7 +2,8 @@
 
 For the configured structure and the nominal controller (or --controller controller.json):
 stability and peak reduction at the open-loop peaks for every actuator stiffness error
-ErK and damping error ErC [%] (default -50, -25, 0, 25, 50 each). Writes
+ErK and damping error ErC in percent (default -50, -25, 0, 25, 50 each; -50 = -50 %, unlike
+the config's [actuator] stiffness_error, a fraction), each in (-100, 100) % as there. Writes
 DIR/robustness.csv, DIR/robustness.png (heat map) and DIR/robustness.json (method, peaks).
 """
 
@@ -10,12 +11,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
 from vco_cosim.analysis.robustness import DEFAULT_ERRORS_PCT, RobustnessMap, robustness_map
 from vco_cosim.atomic import write_text
-from vco_cosim.cosim.config import load_config
+from vco_cosim.cosim.config import MAX_ACTUATOR_ERROR, load_config
+from vco_cosim.errors import ConfigError
 
 NAME = "robustness"
 HELP = "ErK x ErC map of stability and peak reduction (Tables 3.2, 3.3, 3.6, 3.7)"
@@ -29,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         nargs="+",
         default=list(DEFAULT_ERRORS_PCT),
         metavar="PCT",
-        help="actuator stiffness errors [%%]",
+        help="actuator stiffness errors ErK in percent (-50 = -50 %%), each in (-100, 100)",
     )
     parser.add_argument(
         "--erc",
@@ -37,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         nargs="+",
         default=list(DEFAULT_ERRORS_PCT),
         metavar="PCT",
-        help="actuator damping errors [%%]",
+        help="actuator damping errors ErC in percent (-50 = -50 %%), each in (-100, 100)",
     )
     parser.add_argument("--out", type=Path, default=Path("robustness"), help="output folder")
     parser.add_argument(
@@ -82,7 +85,31 @@ def write_map(rmap: RobustnessMap, out: Path, config: Path) -> None:
     )
 
 
+def fractions(option: str, percent: list[float], symbol: str) -> list[float]:
+    """``--erk``/``--erc`` values (percent) as fractions; ConfigError naming the option and
+    value, in percent, outside (-100, 100) % (the range of the config's fractions)."""
+    limit = 100 * MAX_ACTUATOR_ERROR
+    for value in percent:
+        given = f"{option} {value:g}"
+        if not math.isfinite(value):
+            raise ConfigError(f"{given}: must be a finite percentage")
+        if value <= -limit:
+            raise ConfigError(
+                f"{given}: {value:g} % makes the physical {symbol} <= 0; {option} is in "
+                f"percent (-50 = -50 %) and each value must lie in (-{limit:g}, {limit:g}) %"
+            )
+        if value >= limit:
+            raise ConfigError(
+                f"{given}: +{value:g} % is {1 + value / 100:g} times the nominal {symbol}, "
+                f"outside the range of actuator errors; {option} is in percent (50 = +50 %) "
+                f"and each value must lie in (-{limit:g}, {limit:g}) %"
+            )
+    return [v / 100 for v in percent]
+
+
 def run(args: argparse.Namespace) -> int:
+    erk = fractions("--erk", args.erk, "k0")
+    erc = fractions("--erc", args.erc, "c0")
     cfg = load_config(args.config)
     controller = None
     if args.controller is not None:
@@ -92,8 +119,8 @@ def run(args: argparse.Namespace) -> int:
     show = sys.stderr.isatty() if args.progress is None else args.progress
     rmap = robustness_map(
         cfg,
-        [e / 100 for e in args.erk],
-        [e / 100 for e in args.erc],
+        erk,
+        erc,
         controller,
         args.method,
         progress=show,

@@ -21,6 +21,9 @@ from vco_cosim.errors import ConfigError
 from vco_cosim.tomlfile import file_problem, read_toml
 
 DEFAULT_STEP = 5e-5
+#: bound on |ErK|, |ErC| (fractions): at -1 the physical k0 or c0 vanishes; +1 (a doubled
+#: k0 or c0) is physically possible but almost always a percentage typed as a fraction
+MAX_ACTUATOR_ERROR = 1.0
 DEFAULT_DIVERGENCE_BOUND = 1e6  # m/s^2 on |a|: far above any controlled response
 INTERFACES = ("auto", "cs", "me")
 SECTIONS = (
@@ -147,6 +150,28 @@ def looks_like_mass(name: str, unit: str | None = None) -> bool:
     if unit is not None:
         return unit == "kg"
     return bool(_MASS_NAME.search(name))
+
+
+def actuator_error_problem(fraction: float, key: str, symbol: str) -> str:
+    """Why ``fraction`` cannot be the actuator error ``key`` (ErK on k0, ErC on c0), or "".
+
+    Errors are fractions (0.1 = +10 %) with |error| < :data:`MAX_ACTUATOR_ERROR`: -1 or
+    below makes the physical ``symbol`` zero or negative; +1 or above is refused too, with
+    the percentage reading as a hint (50 was meant as 0.5 far more often than as +5000 %).
+    """
+    if abs(fraction) < MAX_ACTUATOR_ERROR:
+        return ""
+    given = _plain(fraction)
+    hint = f"{key} is a fraction: did you mean {fraction / 100:g} ({given} %)?"
+    if fraction <= -MAX_ACTUATOR_ERROR:
+        return f"{given} ({100 * fraction:g} %) makes the physical {symbol} <= 0; {hint}"
+    return f"{given} is {100 * fraction:+g} %; {hint} (|{key}| must be < 1)"
+
+
+def _plain(value: float) -> str:
+    """A number as the user wrote it: 50 for 50.0, else the (Python) float's repr."""
+    value = float(value)
+    return str(int(value)) if value.is_integer() and abs(value) < 1e15 else repr(value)
 
 
 class _Parser:
@@ -312,9 +337,12 @@ class _Parser:
         return out
 
     def actuator_extra(self, section: str, t: dict[str, Any], spec: ActuatorSpec) -> None:
-        above = (lambda v: v > -1.0), "> -1 (a fraction: 0.1 = +10 %)"
-        spec.stiffness_error = self.number(section, t, "stiffness_error", 0.0, *above)
-        spec.damping_error = self.number(section, t, "damping_error", 0.0, *above)
+        for key, symbol in (("stiffness_error", "k0"), ("damping_error", "c0")):
+            value = self.number(section, t, key, 0.0)
+            problem = actuator_error_problem(value, key, symbol)
+            if problem:
+                raise self.err(section, key, problem)
+            setattr(spec, key, value)
         for key in ("mass_parameter", "stiffness_parameter", "damping_parameter", "rig_prefix"):
             setattr(spec, key, self.string(section, t, key, getattr(spec, key)))
 
