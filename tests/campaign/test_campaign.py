@@ -211,3 +211,46 @@ def test_folders_given_as_sweep_or_base_are_called_folders(tmp_path: Path, capsy
     assert main(["campaign", str(tmp_path / "base_dir"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "base_dir: is a folder, not a sweep file" in err and "no such" not in err
+
+
+@pytest.mark.parametrize(
+    ("body", "needles"),
+    [
+        (
+            '[grid]\n"simulation.seed" = [1, 2, 1]\n',
+            ('[grid] "simulation.seed": value 1 is given twice', "positions 1 and 3"),
+        ),
+        (
+            '[grid]\n"actuator.stiffness_error" = [0.5, 0.25, 0.5]\n',
+            ('"actuator.stiffness_error": value 0.5 is given twice',),
+        ),
+        ('[grid]\n"simulation.seed" = [1, 1.0]\n', ("value 1.0 is given twice",)),
+        (
+            '[[list]]\n"simulation.seed" = 1\n[[list]]\n"simulation.seed" = 2\n'
+            '[[list]]\n"simulation.seed" = 1\n',
+            ("[[list]] entry 3 repeats [[list]] entry 1", '{"simulation.seed": 1}'),
+        ),
+        (
+            '[grid]\n"simulation.seed" = [1, 2]\n[[list]]\n"simulation.seed" = 2\n',
+            ("[[list]] entry 1 repeats a [grid] run",),
+        ),
+    ],
+)
+def test_repeated_runs_are_refused(tmp_path: Path, body: str, needles, capsys) -> None:
+    path = _sweep_file(tmp_path, body)
+    with pytest.raises(ConfigError, match="sweep.toml") as info:
+        load_sweep(path)
+    for needle in needles:
+        assert needle in str(info.value)
+    assert main(["campaign", str(path), "--out", str(tmp_path / "o")]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_list_entries_differing_in_one_value_are_distinct(tmp_path: Path) -> None:
+    body = (
+        '[[list]]\n"simulation.seed" = 1\n"actuator.stiffness_error" = 0.5\n'
+        '[[list]]\n"actuator.stiffness_error" = 0.5\n"simulation.seed" = 2\n'
+    )
+    sweep = load_sweep(_sweep_file(tmp_path, body))
+    assert len(set(sweep.run_ids())) == 2

@@ -104,7 +104,9 @@ def load_sweep(path: str | Path) -> Sweep:
             f"{path.name}: unknown key(s) {', '.join(unknown)} (allowed: {', '.join(SWEEP_KEYS)})"
         )
     base_path, base = _base(path, doc)
-    runs = _grid_runs(path, doc.get("grid")) + _list_runs(path, doc.get("list"))
+    grid, items = _grid_runs(path, doc.get("grid")), _list_runs(path, doc.get("list"))
+    runs = grid + items
+    _refuse_repeated_runs(path, len(grid), runs)
     if not runs:
         raise ConfigError(f"{path.name}: [grid] and [[list]] are empty: nothing to run")
     keys = list(dict.fromkeys(k for ov in runs for k in ov))
@@ -134,8 +136,54 @@ def _grid_runs(path: Path, grid: Any) -> list[dict[str, Any]]:
             raise ConfigError(f'{path.name}: [grid] "{key}": must be a non-empty list of values')
     if not grid:
         return []
+    for key, values in grid.items():
+        seen: dict[str, int] = {}
+        for i, value in enumerate(values, start=1):
+            first = seen.setdefault(canonical(value), i)
+            if first != i:
+                raise ConfigError(
+                    f'{path.name}: [grid] "{key}": value {_show(value)} is given twice '
+                    f"(positions {first} and {i}); each value is one run, give it once"
+                )
     keys = list(grid)
     return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*grid.values())]
+
+
+def canonical(value: Any) -> str:
+    """A value's identity as a run parameter: 1 and 1.0 are the same (TOML int or float),
+    true and 1 are not; tables compare by content, whatever their key order."""
+
+    def norm(v: Any) -> Any:
+        if isinstance(v, bool) or not isinstance(v, int | float | list | dict):
+            return v
+        if isinstance(v, list):
+            return [norm(x) for x in v]
+        if isinstance(v, dict):
+            return {k: norm(x) for k, x in v.items()}
+        return float(v)
+
+    return json.dumps(norm(value), sort_keys=True, default=str)
+
+
+def _show(value: Any) -> str:
+    """A value as TOML-ish text for messages (plain numbers, no numpy reprs)."""
+    return json.dumps(value, default=str)
+
+
+def _refuse_repeated_runs(path: Path, n_grid: int, runs: list[dict[str, Any]]) -> None:
+    """Two runs with the same overrides would share one id (one row): refuse, naming them."""
+    seen: dict[str, int] = {}
+    for i, overrides in enumerate(runs):
+        first = seen.setdefault(canonical(overrides), i)
+        if first == i:
+            continue
+        where = [
+            "a [grid] run" if j < n_grid else f"[[list]] entry {j - n_grid + 1}" for j in (first, i)
+        ]
+        raise ConfigError(
+            f"{path.name}: {where[1]} repeats {where[0]} ({_show(overrides)}); "
+            "each run must differ in at least one value"
+        )
 
 
 def _list_runs(path: Path, items: Any) -> list[dict[str, Any]]:
