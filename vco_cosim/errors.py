@@ -25,3 +25,19 @@ class SimulationError(VcoCosimError):
 
 class DesignError(VcoCosimError):
     """A controller cannot be designed from the given weights or plant."""
+
+
+def plain(value: object) -> str:
+    """``value`` as a message shows it: numpy scalars and arrays (also inside lists and
+    tuples) as the Python numbers and lists they hold (``nan``, ``0.5``, ``[1.0, 2.0]``;
+    never ``np.float64(nan)``), other values by their repr."""
+    return repr(_python(value))
+
+
+def _python(value: object) -> object:
+    tolist = getattr(value, "tolist", None)
+    if callable(tolist):
+        return tolist()
+    if isinstance(value, list | tuple):
+        return type(value)(_python(v) for v in value)
+    return value

@@ -132,6 +132,8 @@ def test_csv_with_nan_names_file_and_row(tmp_path: Path) -> None:
     spec = DisturbanceSpec(kind="csv", path=path, column="force", time_column="time")
     with pytest.raises(ConfigError, match=r"dist.csv: row 2 \(line 3\): column 'force' is not"):
         disturbance_samples(spec, 10, 1e-4, rng_streams(1)[0])
+    with pytest.raises(ConfigError, match=r"\(nan\)$"):  # a plain number, not np.float64(nan)
+        disturbance_samples(spec, 10, 1e-4, rng_streams(1)[0])
 
 
 def test_csv_is_interpolated_onto_the_grid(tmp_path: Path) -> None:

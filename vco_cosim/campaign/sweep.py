@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from vco_cosim.cosim.config import SECTIONS, RigConfig
-from vco_cosim.errors import ConfigError, DesignError, VcoCosimError
+from vco_cosim.errors import ConfigError, DesignError, VcoCosimError, plain
 from vco_cosim.tomlfile import file_problem, read_toml
 
 SWEEP_KEYS = ("base", "grid", "list", "description")
@@ -236,8 +236,8 @@ def validate(sweep: Sweep) -> None:
                 raise ConfigError(
                     f'{sweep.source.name}: "{key}": a sweep key is dotted, e.g. "simulation.seed"'
                 )
-            _check(sweep, {key: value}, f'"{key}" = {value!r}', build=key not in checked)
+            _check(sweep, {key: value}, f'"{key}" = {plain(value)}', build=key not in checked)
             checked.add(key)
     for overrides in sweep.runs:
-        where = "run " + ", ".join(f'"{k}" = {v!r}' for k, v in overrides.items())
+        where = "run " + ", ".join(f'"{k}" = {plain(v)}' for k, v in overrides.items())
         _check(sweep, overrides, where)

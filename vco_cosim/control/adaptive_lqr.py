@@ -48,7 +48,7 @@ from vco_cosim.control.design import (
 )
 from vco_cosim.control.kalman import DEFAULT_NOISE_RATIO, kalman_gain
 from vco_cosim.control.lqr import closed_loop_design_poles, lqg_compensator, lqr_gain
-from vco_cosim.errors import DesignError, SimulationError
+from vco_cosim.errors import DesignError, SimulationError, plain
 from vco_cosim.tuning.gains import TABLE_5_1
 from vco_cosim.tuning.spsa import NLSPSA
 from vco_cosim.vco.model import DesignPlant, design_plant
@@ -240,7 +240,7 @@ class AdaptiveLQRController:
     def step(self, y: float) -> float:
         """Observer update with y_k, u_k = K x̂_k; closes an evaluation every m samples."""
         if not math.isfinite(y):
-            raise SimulationError(f"controller input y is not finite ({y!r})")
+            raise SimulationError(f"controller input y is not finite ({plain(y)})")
         h = 0.5 * self.sample_time
         x_hat = self._m_inv @ (self._s + h * self.L[:, 0] * y)
         u = float(self._k @ x_hat)
@@ -342,7 +342,7 @@ def build_adaptive(
 def _take_int(params: dict[str, Any], key: str, default: int) -> int:
     value = params.pop(key, default)
     if isinstance(value, bool) or not isinstance(value, int):
-        raise DesignError(f"parameter {key!r} must be an integer, got {value!r}")
+        raise DesignError(f"parameter {key!r} must be an integer, got {plain(value)}")
     return int(value)
 
 

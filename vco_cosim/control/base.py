@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vco_cosim.atomic import write_text
-from vco_cosim.errors import ConfigError, SimulationError
+from vco_cosim.errors import ConfigError, SimulationError, plain
 from vco_cosim.tomlfile import file_problem
 
 
@@ -70,7 +70,7 @@ class DiscreteStateSpaceController:
         kind: str = "state-space",
     ) -> None:
         if not (isinstance(Ts, int | float) and math.isfinite(Ts) and Ts > 0):
-            raise ConfigError(f"controller sample_time must be finite and > 0, got {Ts!r}")
+            raise ConfigError(f"controller sample_time must be finite and > 0, got {plain(Ts)}")
         n = _order(A)
         self.A = _matrix("A", A, (n, n))
         self.B = _matrix("B", B, (n, 1))
@@ -103,7 +103,7 @@ class DiscreteStateSpaceController:
     def step(self, y: float) -> float:
         """Take y_k, return u_k = C xi_k + D y_k and advance xi_{k+1} = A xi_k + B y_k."""
         if not math.isfinite(y):
-            raise SimulationError(f"controller input y is not finite ({y!r})")
+            raise SimulationError(f"controller input y is not finite ({plain(y)})")
         xi = self._xi
         u = float(self._c @ xi) + self._d * y
         self._xi = self.A @ xi + self._b * y
@@ -147,7 +147,7 @@ class NoController(DiscreteStateSpaceController):
 
     def step(self, y: float) -> float:
         if not math.isfinite(y):
-            raise SimulationError(f"controller input y is not finite ({y!r})")
+            raise SimulationError(f"controller input y is not finite ({plain(y)})")
         return 0.0
 
 

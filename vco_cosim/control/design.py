@@ -34,7 +34,7 @@ from vco_cosim.control.lqr import (
     lqg_compensator,
     lqr_gain,
 )
-from vco_cosim.errors import DesignError
+from vco_cosim.errors import DesignError, plain
 from vco_cosim.vco.checks import check_vco
 from vco_cosim.vco.model import design_plant
 from vco_cosim.vco.params import ActuatorParams, VCOParams
@@ -107,7 +107,7 @@ def design_controller(
     if not (
         isinstance(sample_time, int | float) and math.isfinite(sample_time) and sample_time > 0
     ):
-        raise DesignError(f"sample_time must be finite and > 0, got {sample_time!r}")
+        raise DesignError(f"sample_time must be finite and > 0, got {plain(sample_time)}")
     if params is not None and not isinstance(params, Mapping):
         raise DesignError(f"params must be a mapping, got {type(params).__name__}")
     act = actuator or ActuatorParams()
@@ -144,9 +144,9 @@ def take_float(params: dict[str, Any], key: str, default: float | None = None) -
         return float(default)
     value = params.pop(key)
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise DesignError(f"parameter {key!r} must be a number, got {value!r}")
+        raise DesignError(f"parameter {key!r} must be a number, got {plain(value)}")
     if not (math.isfinite(value) and value > 0):
-        raise DesignError(f"parameter {key!r} must be finite and > 0, got {value!r}")
+        raise DesignError(f"parameter {key!r} must be finite and > 0, got {plain(value)}")
     return float(value)
 
 
@@ -158,13 +158,13 @@ def take_floats(
     if value is None:
         raise DesignError(f"parameter {key!r} is required")
     if isinstance(value, str | bytes) or not hasattr(value, "__len__") or len(value) != n:
-        raise DesignError(f"parameter {key!r} must be a list of {n} numbers, got {value!r}")
+        raise DesignError(f"parameter {key!r} must be a list of {n} numbers, got {plain(value)}")
     out = []
     for i, x in enumerate(value):
         if isinstance(x, bool) or not isinstance(x, int | float | np.floating):
-            raise DesignError(f"parameter {key}[{i}] must be a number, got {x!r}")
+            raise DesignError(f"parameter {key}[{i}] must be a number, got {plain(x)}")
         if not (math.isfinite(x) and x > 0):
-            raise DesignError(f"parameter {key}[{i}] must be finite and > 0, got {x!r}")
+            raise DesignError(f"parameter {key}[{i}] must be finite and > 0, got {plain(x)}")
         out.append(float(x))
     return out
 
@@ -195,10 +195,10 @@ def require_nyquist(sample_time: float, band_hz: tuple[float, float]) -> None:
 def take_band(params: dict[str, Any]) -> tuple[float, float]:
     band = params.pop("band_hz", DEFAULT_BAND_HZ)
     if not (hasattr(band, "__len__") and len(band) == 2):
-        raise DesignError(f"parameter 'band_hz' must be [lower, upper] in Hz, got {band!r}")
+        raise DesignError(f"parameter 'band_hz' must be [lower, upper] in Hz, got {plain(band)}")
     lo, hi = (float(b) for b in band)
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
-        raise DesignError(f"parameter 'band_hz' must satisfy 0 < lower < upper, got {band!r}")
+        raise DesignError(f"parameter 'band_hz' must satisfy 0 < lower < upper, got {plain(band)}")
     return lo, hi
 
 

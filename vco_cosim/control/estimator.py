@@ -23,7 +23,7 @@ import scipy.linalg as sla
 from numpy.typing import NDArray
 
 from vco_cosim.control.base import DiscreteStateSpaceController
-from vco_cosim.errors import DesignError, SimulationError
+from vco_cosim.errors import DesignError, SimulationError, plain
 from vco_cosim.vco.model import DesignPlant
 
 
@@ -32,7 +32,7 @@ class DiscreteKalmanEstimator:
 
     def __init__(self, plant: DesignPlant, L: NDArray[np.float64], Ts: float) -> None:
         if not (math.isfinite(Ts) and Ts > 0):
-            raise DesignError(f"sample_time must be finite and > 0, got {Ts!r}")
+            raise DesignError(f"sample_time must be finite and > 0, got {plain(Ts)}")
         a_obs = plant.A - L @ plant.Cy
         b_obs = np.hstack([L, plant.B2 - L * plant.Du])
         n = a_obs.shape[0]
@@ -56,7 +56,7 @@ class DiscreteKalmanEstimator:
     def update(self, y: float, u: float) -> None:
         """Advance with the sample y_k and the force u_k applied over [t_k, t_{k+1})."""
         if not (math.isfinite(y) and math.isfinite(u)):
-            raise SimulationError(f"estimator inputs not finite (y={y!r}, u={u!r})")
+            raise SimulationError(f"estimator inputs not finite (y={plain(y)}, u={plain(u)})")
         self._x = self.Phi @ self._x + self.G_y[:, 0] * y + self.G_u[:, 0] * u
 
     def with_state_feedback(

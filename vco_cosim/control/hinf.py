@@ -76,7 +76,7 @@ from vco_cosim.control.lmi import (
     unscale_controller,
     zoh,
 )
-from vco_cosim.errors import DesignError
+from vco_cosim.errors import DesignError, plain
 from vco_cosim.vco.model import design_plant
 from vco_cosim.vco.params import ActuatorParams, VCOParams
 
@@ -255,11 +255,11 @@ def design_hinf_robust(
     w = _weights(p, ROBUST_DEFAULTS)
     unc = take_float(p, "uncertainty", ROBUST_DEFAULTS["uncertainty"])
     if unc >= 1.0:
-        raise DesignError(f"parameter 'uncertainty' must be < 1 (k_e < k0), got {unc!r}")
+        raise DesignError(f"parameter 'uncertainty' must be < 1 (k_e < k0), got {plain(unc)}")
     w["f_u"] = take_float(p, "f_u", default_f_u(actuator, unc))
     w["M_u"] = take_float(p, "M_u", ROBUST_DEFAULTS["M_u"])
     if w["M_u"] < 1.0:
-        raise DesignError(f"parameter 'M_u' must be >= 1, got {w['M_u']!r}")
+        raise DesignError(f"parameter 'M_u' must be >= 1, got {plain(w['M_u'])}")
     take_band(p)
     reject_unknown(p, "hinf-robust")
     d = hinf_design(hinf_plant(actuator, vco, w, unc), robust=True)
@@ -270,7 +270,7 @@ def _weights(p: dict[str, Any], defaults: dict[str, float]) -> dict[str, float]:
     w = {k: take_float(p, k, defaults[k]) for k in ("q_v", "R", "sigma")}
     q = p.pop("Q", defaults["Q"])
     if isinstance(q, bool) or not isinstance(q, int | float) or not math.isfinite(q) or q < 0:
-        raise DesignError(f"parameter 'Q' must be a finite number >= 0, got {q!r}")
+        raise DesignError(f"parameter 'Q' must be a finite number >= 0, got {plain(q)}")
     w["Q"] = float(q)
     return w
 

@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vco_cosim.control.riccati import solve_care_scaled
-from vco_cosim.errors import DesignError
+from vco_cosim.errors import DesignError, plain
 from vco_cosim.vco.model import DesignPlant
 
 #: Default Rn/Qn [(m/s^2)^2 / N^2]. The filter's two drift poles (it double-integrates the
@@ -72,7 +72,7 @@ def kalman_gain(plant: DesignPlant, noise_ratio: float = DEFAULT_NOISE_RATIO) ->
     Only the ratio matters: scaling Qn and Rn together leaves L unchanged.
     """
     if not (math.isfinite(noise_ratio) and noise_ratio > 0):
-        raise DesignError(f"noise_ratio must be finite and > 0, got {noise_ratio!r}")
+        raise DesignError(f"noise_ratio must be finite and > 0, got {plain(noise_ratio)}")
     mv = 1.0 / plant.Dw
     rn, qn = float(noise_ratio), 1.0
     rho = mv * mv * rn / qn

@@ -52,7 +52,7 @@ from vco_cosim.control.design import register, reject_unknown, take_band, take_f
 from vco_cosim.control.estimator import DiscreteKalmanEstimator
 from vco_cosim.control.kalman import kalman_gain
 from vco_cosim.control.riccati import state_scaling
-from vco_cosim.errors import DesignError, SimulationError
+from vco_cosim.errors import DesignError, SimulationError, plain
 from vco_cosim.vco.model import DesignPlant, design_plant
 from vco_cosim.vco.params import ActuatorParams, VCOParams
 
@@ -190,7 +190,7 @@ class SMCController:
 
     def step(self, y: float) -> float:
         if not math.isfinite(y):
-            raise SimulationError(f"controller input y is not finite ({y!r})")
+            raise SimulationError(f"controller input y is not finite ({plain(y)})")
         phi, gy, gu, s, sa, gain = self._fast
         x0, x1, x2, x3 = self._x
         sigma = s[0] * x0 + s[1] * x1 + s[2] * x2 + s[3] * x3
@@ -199,7 +199,7 @@ class SMCController:
         law = self.law
         u = u_l - gain * abs(sigma) ** law["alpha"] * norm * math.tanh(sigma / law["delta"])
         if not math.isfinite(u):
-            raise SimulationError(f"SMC output not finite ({u!r}) for y={y!r}")
+            raise SimulationError(f"SMC output not finite ({plain(u)}) for y={plain(y)}")
         self._x = [
             r[0] * x0 + r[1] * x1 + r[2] * x2 + r[3] * x3 + gy[i] * y + gu[i] * u
             for i, r in enumerate(phi)
@@ -209,7 +209,7 @@ class SMCController:
     def reference_step(self, y: float) -> float:
         """One sample in NumPy on ``self.estimator`` (its own state, reset by ``reset``)."""
         if not math.isfinite(y):
-            raise SimulationError(f"controller input y is not finite ({y!r})")
+            raise SimulationError(f"controller input y is not finite ({plain(y)})")
         u = self.control(self.estimator.estimate)
         self.estimator.update(y, u)
         return u
@@ -233,7 +233,7 @@ def design_smc(
     w = take_floats(p, "W", 4, TABLE_3_4["W"])
     law = {k: take_float(p, k, TABLE_3_4[k]) for k in ("k2", "alpha", "delta")}
     if law["alpha"] >= 1.0:
-        raise DesignError(f"parameter 'alpha' must lie in (0, 1), got {law['alpha']!r}")
+        raise DesignError(f"parameter 'alpha' must lie in (0, 1), got {plain(law['alpha'])}")
     unc = take_float(p, "uncertainty", 0.5)
     ratio = take_float(p, "noise_ratio", SMC_NOISE_RATIO)
     take_band(p)

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from vco_cosim.cosim.signals import DISTURBANCE_KINDS, DisturbanceSpec
-from vco_cosim.errors import ConfigError
+from vco_cosim.errors import ConfigError, plain
 from vco_cosim.tomlfile import file_problem, read_toml
 
 DEFAULT_STEP = 5e-5
@@ -206,11 +206,11 @@ class _Parser:
             return default
         value = table[key]
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.err(section, key, f"must be a number, got {value!r}")
+            raise self.err(section, key, f"must be a number, got {plain(value)}")
         if not math.isfinite(value):
-            raise self.err(section, key, f"must be finite, got {value!r}")
+            raise self.err(section, key, f"must be finite, got {plain(value)}")
         if check is not None and not check(float(value)):
-            raise self.err(section, key, f"must be {rule}, got {value!r}")
+            raise self.err(section, key, f"must be {rule}, got {plain(value)}")
         return float(value)
 
     def string(
@@ -254,7 +254,7 @@ class _Parser:
         cfg.divergence_bound = self.number(s, t, "divergence_bound", DEFAULT_DIVERGENCE_BOUND, *pos)
         seed = t.get("seed", 1)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise self.err(s, "seed", f"must be a non-negative integer, got {seed!r}")
+            raise self.err(s, "seed", f"must be a non-negative integer, got {plain(seed)}")
         cfg.seed = seed
         fast = t.get("fast_path", True)
         if not isinstance(fast, bool):
@@ -328,11 +328,11 @@ class _Parser:
         out = {}
         for key, value in t.items():
             if isinstance(value, bool) or not isinstance(value, int | float):
-                raise self.err(where, key, f"must be a number, got {value!r}")
+                raise self.err(where, key, f"must be a number, got {plain(value)}")
             if not math.isfinite(value):
-                raise self.err(where, key, f"must be finite, got {value!r}")
+                raise self.err(where, key, f"must be finite, got {plain(value)}")
             if looks_like_mass(key) and value <= 0:
-                raise self.err(where, key, f"a mass must be > 0, got {value!r}")
+                raise self.err(where, key, f"a mass must be > 0, got {plain(value)}")
             out[key] = float(value)
         return out
 

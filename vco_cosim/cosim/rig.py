@@ -18,7 +18,7 @@ from vco_cosim.cosim.ports import LIBRARY_PORTS, BoundPorts, bind_ports
 from vco_cosim.cosim.presets import find_preset
 from vco_cosim.cosim.signals import DisturbanceSpec
 from vco_cosim.cosim.slaves import CoSimSlave, ModelExchangeSlave, Slave, read_description
-from vco_cosim.errors import ConfigError, FmuError
+from vco_cosim.errors import ConfigError, FmuError, plain
 
 
 @dataclass
@@ -193,7 +193,7 @@ def _check_parameters(cfg: RigConfig, section: str, slave: Slave, params: dict) 
         if var.type != "Real":
             raise ConfigError(f"{where} {name}: '{name}' is {var.type}, not Real")
         if looks_like_mass(name, var.unit) and value <= 0:
-            raise ConfigError(f"{where} {name}: a mass must be > 0, got {value!r}")
+            raise ConfigError(f"{where} {name}: a mass must be > 0, got {plain(value)}")
 
 
 def _start_value(slave: Slave, name: str, where: str) -> float:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vco_cosim.errors import ConfigError
+from vco_cosim.errors import ConfigError, plain
 
 DISTURBANCE_KINDS = ("white-noise", "sweep", "sine", "csv", "none")
 
@@ -131,7 +131,7 @@ def _numeric(series: object, path: Path, name: str) -> np.ndarray:
         row = int(bad[0])
         raise ConfigError(
             f"{path}: row {row + 1} (line {row + 2}): column '{name}' is not a finite number "
-            f"({series.iloc[row]!r})"
+            f"({plain(series.iloc[row])})"
         )
     return numbers
 

@@ -47,7 +47,7 @@ from pathlib import Path
 from typing import Any
 
 from vco_cosim.cosim.signals import RECORD_SIGNALS
-from vco_cosim.errors import ConfigError
+from vco_cosim.errors import ConfigError, plain
 from vco_cosim.regress.tube import Tolerance
 from vco_cosim.tomlfile import read_toml
 
@@ -264,7 +264,7 @@ class _SuiteReader:
 
     def decimate(self, value: Any, where: str) -> int:
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise self.err(f"{where} decimate", f"must be an integer >= 1, got {value!r}")
+            raise self.err(f"{where} decimate", f"must be an integer >= 1, got {plain(value)}")
         return value
 
     def tolerances(self, defaults: dict[str, Any], c: dict[str, Any], where: str) -> dict:
@@ -295,6 +295,6 @@ class _SuiteReader:
                     or not isinstance(v, int | float)
                     or not (math.isfinite(v) and v >= 0)
                 ):
-                    raise self.err(f"{where} {key}", f"must be a number >= 0, got {v!r}")
+                    raise self.err(f"{where} {key}", f"must be a number >= 0, got {plain(v)}")
                 out[key] = float(v)
         return out

@@ -23,7 +23,7 @@ import scipy.linalg
 
 from vco_cosim.analysis.frf import close_loop_sampled
 from vco_cosim.control.base import controller_from_dict
-from vco_cosim.errors import ConfigError, VcoCosimError
+from vco_cosim.errors import ConfigError, VcoCosimError, plain
 from vco_cosim.report.tables import Report, Section, Table
 from vco_cosim.vco import ActuatorParams, VCOParams, check_vco, design_plant
 
@@ -379,7 +379,7 @@ def poles_section(doc: dict[str, Any], models: tuple) -> Section:
             "Design plant (2.8) + discrete controller, sampled-data contract (recomputed, z-plane)",
             pole_frame(poles, "z", ts),
             f"exact ZOH of (2.8) at Ts; y_k reflects inputs held over the previous step; "
-            f"spectral radius {radius!r}: {'stable' if stable else 'UNSTABLE'}",
+            f"spectral radius {plain(radius)}: {'stable' if stable else 'UNSTABLE'}",
         )
     )
     note = (

@@ -30,7 +30,7 @@ from typing import Literal
 import numpy as np
 from scipy.linalg import matrix_balance, solve_discrete_lyapunov
 
-from vco_cosim.errors import ConfigError, SimulationError
+from vco_cosim.errors import ConfigError, SimulationError, plain
 
 UnstablePolicy = Literal["inf", "raise"]
 ArrayLike = np.ndarray | list | float
@@ -163,7 +163,7 @@ def finite_horizon_output_moments(
     """(1/N) Σ_{n=1..N} E[z_{n,i}²] per output, x_1 = x0 (0: at rest)."""
     a, b, c, d = _system(A, B, C, D)
     if isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 1:
-        raise ConfigError(f"N must be a positive integer, got {N!r}")
+        raise ConfigError(f"N must be a positive integer, got {plain(N)}")
     n = a.shape[0]
     x_init = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(-1)
     if x_init.shape != (n,) or not np.all(np.isfinite(x_init)):

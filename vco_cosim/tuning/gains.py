@@ -20,7 +20,7 @@ from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 
-from vco_cosim.errors import ConfigError
+from vco_cosim.errors import ConfigError, plain
 
 GainLike = float | Callable[[int], float]
 
@@ -28,14 +28,14 @@ GainLike = float | Callable[[int], float]
 def _check_positive(name: str, value: float) -> float:
     value = float(value)
     if not math.isfinite(value) or value <= 0.0:
-        raise ConfigError(f"{name} must be a finite positive number, got {value!r}")
+        raise ConfigError(f"{name} must be a finite positive number, got {plain(value)}")
     return value
 
 
 def _check_nonnegative(name: str, value: float) -> float:
     value = float(value)
     if not math.isfinite(value) or value < 0.0:
-        raise ConfigError(f"{name} must be a finite non-negative number, got {value!r}")
+        raise ConfigError(f"{name} must be a finite non-negative number, got {plain(value)}")
     return value
 
 
@@ -105,7 +105,9 @@ def checked_gain(gain: Callable[[int], float], name: str, k: int) -> float:
     """Evaluate a gain at k and check that it is finite and positive."""
     value = float(gain(k))
     if not math.isfinite(value) or value <= 0.0:
-        raise ConfigError(f"{name} at iteration k={k} must be finite and positive, got {value!r}")
+        raise ConfigError(
+            f"{name} at iteration k={k} must be finite and positive, got {plain(value)}"
+        )
     return value
 
 
@@ -155,7 +157,7 @@ def _psi0_vector(psi0: np.ndarray | list[float] | float) -> np.ndarray:
             raise ConfigError("psi0 must be the diagonal matrix Ψ0 or its diagonal")
         arr = np.diag(arr).copy()
     if arr.ndim != 1 or not np.all(np.isfinite(arr)) or np.any(arr == 0.0):
-        raise ConfigError(f"psi0 must be finite and non-zero, got {arr!r}")
+        raise ConfigError(f"psi0 must be finite and non-zero, got {plain(arr)}")
     return arr
 
 

@@ -36,7 +36,7 @@ from vco_cosim.atomic import write_csv
 from vco_cosim.control.base import DiscreteStateSpaceController
 from vco_cosim.control.kalman import DEFAULT_NOISE_RATIO, kalman_gain
 from vco_cosim.control.lqr import discretize, lqg_compensator, lqr_gain
-from vco_cosim.errors import ConfigError, DesignError
+from vco_cosim.errors import ConfigError, DesignError, plain
 from vco_cosim.report.plots import save_png
 from vco_cosim.tomlfile import read_toml
 from vco_cosim.tuning.exact_loss import finite_horizon_expected_loss
@@ -270,7 +270,7 @@ class TuningSettings:
         if self.iterations < 0:
             raise ConfigError(f"iterations (C_stop) must be >= 0, got {self.iterations}")
         if self.d is not None and not (math.isfinite(self.d) and self.d > 0):
-            raise ConfigError(f"d must be a finite positive number, got {self.d!r}")
+            raise ConfigError(f"d must be a finite positive number, got {plain(self.d)}")
         if self.lower is not None and self.upper is not None and not self.lower < self.upper:
             raise ConfigError(f"theta bounds reversed: lower {self.lower} >= upper {self.upper}")
         if self.noise not in NOISE_MODES:

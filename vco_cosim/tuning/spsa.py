@@ -40,7 +40,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from vco_cosim.errors import ConfigError, SimulationError
+from vco_cosim.errors import ConfigError, SimulationError, plain
 from vco_cosim.tuning.gains import GainLike, as_gain, checked_gain
 
 LossFunction = Callable[[np.ndarray, int], float]
@@ -155,7 +155,7 @@ class History:
 def _finite_array(name: str, value: Any, p: int | None = None) -> np.ndarray:
     arr = np.atleast_1d(np.asarray(value, dtype=float)).copy()
     if arr.ndim != 1 or (p is not None and arr.size not in (1, p)):
-        raise ConfigError(f"{name} must be a scalar or a vector of length {p}, got {value!r}")
+        raise ConfigError(f"{name} must be a scalar or a vector of length {p}, got {plain(value)}")
     if p is not None:
         arr = np.broadcast_to(arr, (p,)).copy()
     return arr
@@ -194,9 +194,9 @@ class StochasticApproximation(ABC):
     ) -> None:
         theta = _finite_array("theta0", theta0)
         if theta.size == 0 or not np.all(np.isfinite(theta)):
-            raise ConfigError(f"theta0 must be a non-empty finite vector, got {theta0!r}")
+            raise ConfigError(f"theta0 must be a non-empty finite vector, got {plain(theta0)}")
         if d is not None and (not math.isfinite(float(d)) or float(d) <= 0.0):
-            raise ConfigError(f"d must be a finite positive number, got {d!r}")
+            raise ConfigError(f"d must be a finite positive number, got {plain(d)}")
         if on_nonfinite not in ("raise", "reject"):
             raise ConfigError(f"on_nonfinite must be 'raise' or 'reject', got {on_nonfinite!r}")
         self.lower, self.upper = _bounds(lower, upper, theta)

@@ -22,7 +22,7 @@ from typing import Literal
 
 import numpy as np
 
-from vco_cosim.errors import ConfigError
+from vco_cosim.errors import ConfigError, plain
 
 
 def quadratic(theta: np.ndarray, hessian: np.ndarray | None = None) -> float:
@@ -72,7 +72,7 @@ class NoisyLoss:
         if self.p < (2 if self.name == "rosenbrock" else 1):
             raise ConfigError(f"p = {self.p} is too small for {self.name}")
         if not np.isfinite(self.sigma) or self.sigma < 0:
-            raise ConfigError(f"sigma must be finite and >= 0, got {self.sigma!r}")
+            raise ConfigError(f"sigma must be finite and >= 0, got {plain(self.sigma)}")
         if self.noise not in ("additive", "state"):
             raise ConfigError(f"noise must be 'additive' or 'state', got {self.noise!r}")
 

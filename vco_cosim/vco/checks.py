@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from vco_cosim.errors import ConfigError
+from vco_cosim.errors import ConfigError, plain
 from vco_cosim.vco.model import natural_frequencies
 from vco_cosim.vco.params import ActuatorParams, VCOParams
 
@@ -58,7 +58,7 @@ def check_vco(
     v = vco or VCOParams()
     f_lo, f_hi = (float(b) for b in band_hz)
     if not (math.isfinite(f_lo) and math.isfinite(f_hi) and 0 < f_lo < f_hi):
-        raise ConfigError(f"band_hz must satisfy 0 < lower < upper, got {band_hz!r}")
+        raise ConfigError(f"band_hz must satisfy 0 < lower < upper, got {plain(band_hz)}")
     w_lo, w_hi = 2 * math.pi * f_lo, 2 * math.pi * f_hi
     om1, om2 = natural_frequencies(act, v)
     f1, f2 = om1 / (2 * math.pi), om2 / (2 * math.pi)

@@ -5,18 +5,18 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from vco_cosim.errors import ConfigError
+from vco_cosim.errors import ConfigError, plain
 
 
 def _check(name: str, value: float, *, allow_zero: bool = False) -> None:
     """Raise ConfigError naming ``name`` unless ``value`` is finite and positive (or zero)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(f"{name} must be a number, got {value!r}")
+        raise ConfigError(f"{name} must be a number, got {plain(value)}")
     if not math.isfinite(value):
-        raise ConfigError(f"{name} must be finite, got {value!r}")
+        raise ConfigError(f"{name} must be finite, got {plain(value)}")
     if value < 0 or (value == 0 and not allow_zero):
         bound = ">= 0" if allow_zero else "> 0"
-        raise ConfigError(f"{name} must be {bound}, got {value!r}")
+        raise ConfigError(f"{name} must be {bound}, got {plain(value)}")
 
 
 @dataclass(frozen=True)
