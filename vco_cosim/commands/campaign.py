@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from vco_cosim.campaign.runner import run_campaign
+from vco_cosim.campaign.runner import SCHEDULER_TIMEOUT_S, run_campaign
 from vco_cosim.campaign.sweep import load_sweep
 
 NAME = "campaign"
@@ -23,7 +23,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sweep", type=Path, help="sweep file (TOML): base, [grid] / [[list]]")
     parser.add_argument("--out", type=Path, required=True, help="campaign folder")
     parser.add_argument(
-        "--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler, e.g. tcp://h:8786"
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help=f"Dask scheduler, e.g. tcp://h:8786 (an error within {SCHEDULER_TIMEOUT_S:g} s "
+        "when none answers there)",
     )
     parser.add_argument(
         "--workers", type=int, default=None, help="local worker processes (default: CPUs)"
