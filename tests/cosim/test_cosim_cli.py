@@ -231,3 +231,10 @@ def test_inspect_of_a_folder_says_it_is_a_folder(tmp_path, capsys) -> None:
     assert main(["inspect", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "is a folder, not a file" in err and "unpacked" in err and "no such" not in err
+
+
+def test_report_of_a_folder_says_it_is_a_folder(tmp_path, capsys) -> None:
+    out = tmp_path / "r.md"
+    assert main(["report", str(tmp_path), "--format", "md", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "is a folder, not a controller file" in err and not out.exists()

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from vco_cosim.errors import ConfigError, plain
+from vco_cosim.tomlfile import file_problem
 
 DISTURBANCE_KINDS = ("white-noise", "sweep", "sine", "csv", "none")
 
@@ -98,8 +99,8 @@ def read_csv_signal(path: Path, column: str | None, time_column: str | None) -> 
     import pandas as pd
 
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"[disturbance] path: no such file {path}")
+    if file_problem(path):
+        raise ConfigError(f"[disturbance] path: {file_problem(path)}: {path}")
     try:
         table = pd.read_csv(path)
     except Exception as exc:

@@ -25,6 +25,7 @@ from vco_cosim.analysis.frf import close_loop_sampled
 from vco_cosim.control.base import controller_from_dict
 from vco_cosim.errors import ConfigError, VcoCosimError, plain
 from vco_cosim.report.tables import Report, Section, Table
+from vco_cosim.tomlfile import file_problem
 from vco_cosim.vco import ActuatorParams, VCOParams, check_vco, design_plant
 
 __all__ = [
@@ -47,8 +48,9 @@ _STRUCTURED = {"actuator", "vco", "band_hz", "method"}
 def read_controller_document(path: str | Path) -> dict[str, Any]:
     """controller.json content, checked; ConfigError naming the file and the key."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such controller file")
+    problem = file_problem(path, "controller file")
+    if problem:
+        raise ConfigError(f"{path}: {problem}")
     try:
         doc = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
