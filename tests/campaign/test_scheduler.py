@@ -25,7 +25,12 @@ from typing import Any
 import pytest
 
 from vco_cosim.campaign.runner import SCHEDULER_TIMEOUT_S, connect
-from vco_cosim.campaign.scheduler import MAX_HANDSHAKE_BYTES, probe_handshake, tcp_target
+from vco_cosim.campaign.scheduler import (
+    MAX_HANDSHAKE_BYTES,
+    Deadline,
+    probe_handshake,
+    tcp_target,
+)
 from vco_cosim.cli import main
 from vco_cosim.errors import VcoCosimError
 
@@ -179,15 +184,13 @@ def test_misbehaving_peers(fake_peer: tuple[str, str]) -> None:
 
 
 def test_probe_reads_a_scheduler_handshake() -> None:
-    from vco_cosim.campaign.scheduler import _Deadline
-
     with _raw_server(_handshake_then_silence) as address:
         host, port = tcp_target(address)
 
         def fail(cause: str) -> VcoCosimError:
             return VcoCosimError(cause)
 
-        message = probe_handshake(host, port, _Deadline(5.0), fail)
+        message = probe_handshake(host, port, Deadline(5.0), fail)
         assert message["pickle-protocol"] == 5 and "compression" in message
     assert len(_handshake_bytes()) < MAX_HANDSHAKE_BYTES
 

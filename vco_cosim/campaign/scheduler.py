@@ -21,6 +21,7 @@ import socket
 import struct
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 from vco_cosim.errors import VcoCosimError
@@ -32,8 +33,11 @@ HANDSHAKE_KEYS = ("compression", "python", "pickle-protocol")
 DEFAULT_PORT = 8786
 _LENGTH = struct.Struct("Q")  # the TCP comm's frame-length prefix (native, like distributed)
 
+#: makes the one-line error of a cause ("connection refused") naming the address
+Fail = Callable[[str], VcoCosimError]
 
-class _Deadline:
+
+class Deadline:
     """Seconds left until a fixed point in (monotonic) time."""
 
     def __init__(self, seconds: float) -> None:
@@ -46,7 +50,7 @@ class _Deadline:
 
 def connect_client(address: str, timeout: float) -> Any:
     """A ``dask.distributed.Client`` on ``address`` within ``timeout`` s, else VcoCosimError."""
-    deadline = _Deadline(timeout)
+    deadline = Deadline(timeout)
 
     def fail(cause: str) -> VcoCosimError:
         return VcoCosimError(f"cannot use the Dask scheduler at {address}: {cause}")
@@ -72,7 +76,7 @@ def tcp_target(address: str) -> tuple[str, int] | None:
     return host, int(port)
 
 
-def probe_handshake(host: str, port: int, deadline: _Deadline, fail: Any) -> dict[str, Any]:
+def probe_handshake(host: str, port: int, deadline: Deadline, fail: Fail) -> dict[str, Any]:
     """The scheduler's handshake message, read with a deadline and a length bound."""
     try:
         sock = socket.create_connection((host, port), timeout=max(deadline.left(), 1e-3))
@@ -97,7 +101,7 @@ def probe_handshake(host: str, port: int, deadline: _Deadline, fail: Any) -> dic
     return message
 
 
-def _read(sock: socket.socket, n: int, deadline: _Deadline, fail: Any) -> bytes:
+def _read(sock: socket.socket, n: int, deadline: Deadline, fail: Fail) -> bytes:
     """Exactly ``n`` bytes from ``sock`` before the deadline."""
     chunks, got = [], 0
     while got < n:
@@ -118,7 +122,7 @@ def _read(sock: socket.socket, n: int, deadline: _Deadline, fail: Any) -> bytes:
     return b"".join(chunks)
 
 
-def _silent(deadline: _Deadline) -> str:
+def _silent(deadline: Deadline) -> str:
     return (
         f"no Dask handshake within {deadline.seconds:g} s (the peer accepted the connection "
         "but is not a Dask scheduler, or one too busy to answer)"
@@ -137,7 +141,7 @@ def _decode(payload: bytes) -> Any:
         return None
 
 
-def _client_in_thread(address: str, deadline: _Deadline, fail: Any) -> Any:
+def _client_in_thread(address: str, deadline: Deadline, fail: Fail) -> Any:
     """``Client(address)`` made in a daemon thread that is abandoned at the deadline."""
     outcome: dict[str, Any] = {}
     lock = threading.Lock()
