@@ -61,7 +61,7 @@ def test_the_issue_example_parses() -> None:
         ({"structure": {"parameters": {"k": "stiff"}}}, r"parameters\] k: must be a number"),
         ({"structure": {"interface": "fmi3"}}, r"\[structure\] interface: must be one of"),
         ({"structure": {"fmu": "x.fmu"}}, r"\[structure\] fmu: give either preset or fmu"),
-        ({"actuator": {"stiffness_error": -1.5}}, r"\[actuator\] stiffness_error: must be > -1"),
+        ({"actuator": {"stiffness_error": -1.5}}, r"\[actuator\] stiffness_error: -1.5 \(-150 %\)"),
         ({"actuator": {"gain": 2}}, r"\[actuator\] gain: unknown key"),
         ({"sensor": {"noise_std": -0.1}}, r"\[sensor\] noise_std: must be >= 0"),
         ({"band": {"low": 50.0, "high": 12000.0}}, r"\[band\] high: 12000 Hz is not below"),
@@ -73,6 +73,19 @@ def test_the_issue_example_parses() -> None:
 def test_impossible_values_name_the_key(changes: dict, message: str) -> None:
     with pytest.raises(ConfigError, match=message):
         parse(changes)
+
+
+@pytest.mark.parametrize(("m", "duration"), [(None, 0.05), (1000, 0.0999), (600, 0.05)])
+def test_adaptive_run_shorter_than_one_spsa_iteration_is_refused(m, duration) -> None:
+    controller = {"kind": "adaptive-lqr", **({} if m is None else {"m": m})}
+    n = round(duration / 5e-5)
+    with pytest.raises(ConfigError) as info:
+        parse({"simulation": {"duration": duration}, "controller": controller})
+    message = str(info.value)
+    assert message.startswith(f"rig.toml: [controller] m = {m or 1000}: ")
+    assert f"the run has {n} ([simulation] duration {duration:g} s" in message
+    ok = parse({"simulation": {"duration": 2 * (m or 1000) * 5e-5}, "controller": controller})
+    assert ok.controller["kind"] == "adaptive-lqr"
 
 
 def test_fs_must_be_above_the_band() -> None:
@@ -118,6 +131,8 @@ def test_csv_with_nan_names_file_and_row(tmp_path: Path) -> None:
     path.write_text("time,force\n0.0,1.0\n0.001,nan\n0.002,0.5\n")
     spec = DisturbanceSpec(kind="csv", path=path, column="force", time_column="time")
     with pytest.raises(ConfigError, match=r"dist.csv: row 2 \(line 3\): column 'force' is not"):
+        disturbance_samples(spec, 10, 1e-4, rng_streams(1)[0])
+    with pytest.raises(ConfigError, match=r"\(nan\)$"):  # a plain number, not np.float64(nan)
         disturbance_samples(spec, 10, 1e-4, rng_streams(1)[0])
 
 

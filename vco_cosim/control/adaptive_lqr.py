@@ -48,7 +48,7 @@ from vco_cosim.control.design import (
 )
 from vco_cosim.control.kalman import DEFAULT_NOISE_RATIO, kalman_gain
 from vco_cosim.control.lqr import closed_loop_design_poles, lqg_compensator, lqr_gain
-from vco_cosim.errors import DesignError, SimulationError
+from vco_cosim.errors import DesignError, SimulationError, plain
 from vco_cosim.tuning.gains import TABLE_5_1
 from vco_cosim.tuning.spsa import NLSPSA
 from vco_cosim.vco.model import DesignPlant, design_plant
@@ -74,6 +74,27 @@ class OnlineTuning:
     guard: bool = False
     relative: bool = False  # True: SPSA sees L̂± / mean(L̂+, L̂-), so a is scale-free
     enabled: bool = True  # False: θ stays at θ0 (a fixed gain (1 + θ0) K_initial)
+
+
+def samples_per_iteration(m: int) -> int:
+    """Samples one online NLSPSA iteration takes: (5.7) is measured over m samples at
+    θ_k + c Δ_k and over m more at θ_k - c Δ_k before (5.5)-(5.6) update θ and (5.8) the
+    gain, so 2 m."""
+    return 2 * m
+
+
+def run_length_problem(m: int, n_samples: int, run: str = "") -> str:
+    """Why a run of ``n_samples`` (described by ``run``) cannot adapt with evaluations of
+    ``m`` samples, or "": shorter than one iteration (:func:`samples_per_iteration`), θ
+    never leaves θ_0."""
+    need = samples_per_iteration(m)
+    if n_samples >= need:
+        return ""
+    return (
+        f"m = {m}: one SPSA iteration (5.5)-(5.8) needs 2 m = {need} samples, the run has "
+        f"{n_samples}{f' ({run})' if run else ''}: the gain would never adapt; lower m to "
+        f"at most {n_samples // 2} or lengthen the run"
+    )
 
 
 def design_loop_radius(plant: DesignPlant, K: np.ndarray, L: np.ndarray, Ts: float) -> float:
@@ -205,6 +226,12 @@ class AdaptiveLQRController:
     def state(self, value: np.ndarray) -> None:
         self._s = np.asarray(value, dtype=float).copy()
 
+    def require_samples(self, n_samples: int) -> None:
+        """DesignError when a run of ``n_samples`` is too short to adapt (with tuning on)."""
+        problem = run_length_problem(self.tuning.m, n_samples) if self.tuning.enabled else ""
+        if problem:
+            raise DesignError(problem)
+
     @property
     def samples_to_switch(self) -> int:
         """Steps left until the gain changes (end of the current evaluation interval)."""
@@ -213,7 +240,7 @@ class AdaptiveLQRController:
     def step(self, y: float) -> float:
         """Observer update with y_k, u_k = K x̂_k; closes an evaluation every m samples."""
         if not math.isfinite(y):
-            raise SimulationError(f"controller input y is not finite ({y!r})")
+            raise SimulationError(f"controller input y is not finite ({plain(y)})")
         h = 0.5 * self.sample_time
         x_hat = self._m_inv @ (self._s + h * self.L[:, 0] * y)
         u = float(self._k @ x_hat)
@@ -315,7 +342,7 @@ def build_adaptive(
 def _take_int(params: dict[str, Any], key: str, default: int) -> int:
     value = params.pop(key, default)
     if isinstance(value, bool) or not isinstance(value, int):
-        raise DesignError(f"parameter {key!r} must be an integer, got {value!r}")
+        raise DesignError(f"parameter {key!r} must be an integer, got {plain(value)}")
     return int(value)
 
 

@@ -17,10 +17,13 @@ from pathlib import Path
 from typing import Any
 
 from vco_cosim.cosim.signals import DISTURBANCE_KINDS, DisturbanceSpec
-from vco_cosim.errors import ConfigError
-from vco_cosim.tomlfile import read_toml
+from vco_cosim.errors import ConfigError, plain
+from vco_cosim.tomlfile import file_problem, read_toml
 
 DEFAULT_STEP = 5e-5
+#: bound on |ErK|, |ErC| (fractions): at -1 the physical k0 or c0 vanishes; +1 (a doubled
+#: k0 or c0) is physically possible but almost always a percentage typed as a fraction
+MAX_ACTUATOR_ERROR = 1.0
 DEFAULT_DIVERGENCE_BOUND = 1e6  # m/s^2 on |a|: far above any controlled response
 INTERFACES = ("auto", "cs", "me")
 SECTIONS = (
@@ -126,8 +129,9 @@ def load_config(path: str | Path) -> RigConfig:
     from vco_cosim.cosim.ssp import config_from_ssp, expand_ssp
 
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such configuration file")
+    problem = file_problem(path, "configuration file")
+    if problem:
+        raise ConfigError(f"{path}: {problem}")
     base_dir = path.resolve().parent
     if path.suffix.lower() in (".ssd", ".ssp"):
         data = config_from_ssp(path, {})
@@ -146,6 +150,28 @@ def looks_like_mass(name: str, unit: str | None = None) -> bool:
     if unit is not None:
         return unit == "kg"
     return bool(_MASS_NAME.search(name))
+
+
+def actuator_error_problem(fraction: float, key: str, symbol: str) -> str:
+    """Why ``fraction`` cannot be the actuator error ``key`` (ErK on k0, ErC on c0), or "".
+
+    Errors are fractions (0.1 = +10 %) with |error| < :data:`MAX_ACTUATOR_ERROR`: -1 or
+    below makes the physical ``symbol`` zero or negative; +1 or above is refused too, with
+    the percentage reading as a hint (50 was meant as 0.5 far more often than as +5000 %).
+    """
+    if abs(fraction) < MAX_ACTUATOR_ERROR:
+        return ""
+    given = _plain(fraction)
+    hint = f"{key} is a fraction: did you mean {fraction / 100:g} ({given} %)?"
+    if fraction <= -MAX_ACTUATOR_ERROR:
+        return f"{given} ({100 * fraction:g} %) makes the physical {symbol} <= 0; {hint}"
+    return f"{given} is {100 * fraction:+g} %; {hint} (|{key}| must be < 1)"
+
+
+def _plain(value: float) -> str:
+    """A number as the user wrote it: 50 for 50.0, else the (Python) float's repr."""
+    value = float(value)
+    return str(int(value)) if value.is_integer() and abs(value) < 1e15 else repr(value)
 
 
 class _Parser:
@@ -180,11 +206,11 @@ class _Parser:
             return default
         value = table[key]
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.err(section, key, f"must be a number, got {value!r}")
+            raise self.err(section, key, f"must be a number, got {plain(value)}")
         if not math.isfinite(value):
-            raise self.err(section, key, f"must be finite, got {value!r}")
+            raise self.err(section, key, f"must be finite, got {plain(value)}")
         if check is not None and not check(float(value)):
-            raise self.err(section, key, f"must be {rule}, got {value!r}")
+            raise self.err(section, key, f"must be {rule}, got {plain(value)}")
         return float(value)
 
     def string(
@@ -214,6 +240,7 @@ class _Parser:
         cfg.disturbance = self.disturbance(self.table(d, "disturbance"), cfg)
         self.sensor(self.table(d, "sensor"), cfg)
         cfg.controller = self.controller(self.table(d, "controller"))
+        self.adaptation(cfg)
         cfg.vco = self.vco(self.table(d, "vco"))
         return cfg
 
@@ -227,7 +254,7 @@ class _Parser:
         cfg.divergence_bound = self.number(s, t, "divergence_bound", DEFAULT_DIVERGENCE_BOUND, *pos)
         seed = t.get("seed", 1)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise self.err(s, "seed", f"must be a non-negative integer, got {seed!r}")
+            raise self.err(s, "seed", f"must be a non-negative integer, got {plain(seed)}")
         cfg.seed = seed
         fast = t.get("fast_path", True)
         if not isinstance(fast, bool):
@@ -278,8 +305,8 @@ class _Parser:
         spec = spec_cls(role=role, section=section, preset=preset)
         if fmu:
             spec.fmu = (self.base_dir / fmu).resolve()
-            if not spec.fmu.is_file():
-                raise self.err(section, "fmu", f"no such file {spec.fmu}")
+            if file_problem(spec.fmu):
+                raise self.err(section, "fmu", f"{file_problem(spec.fmu)}: {spec.fmu}")
         spec.ports = self.ports(section, self.table(t, "ports") if "ports" in t else {})
         spec.parameters = self.parameters(section, t.get("parameters", {}))
         spec.interface = self.string(section, t, "interface", "auto", INTERFACES)
@@ -301,18 +328,21 @@ class _Parser:
         out = {}
         for key, value in t.items():
             if isinstance(value, bool) or not isinstance(value, int | float):
-                raise self.err(where, key, f"must be a number, got {value!r}")
+                raise self.err(where, key, f"must be a number, got {plain(value)}")
             if not math.isfinite(value):
-                raise self.err(where, key, f"must be finite, got {value!r}")
+                raise self.err(where, key, f"must be finite, got {plain(value)}")
             if looks_like_mass(key) and value <= 0:
-                raise self.err(where, key, f"a mass must be > 0, got {value!r}")
+                raise self.err(where, key, f"a mass must be > 0, got {plain(value)}")
             out[key] = float(value)
         return out
 
     def actuator_extra(self, section: str, t: dict[str, Any], spec: ActuatorSpec) -> None:
-        above = (lambda v: v > -1.0), "> -1 (a fraction: 0.1 = +10 %)"
-        spec.stiffness_error = self.number(section, t, "stiffness_error", 0.0, *above)
-        spec.damping_error = self.number(section, t, "damping_error", 0.0, *above)
+        for key, symbol in (("stiffness_error", "k0"), ("damping_error", "c0")):
+            value = self.number(section, t, key, 0.0)
+            problem = actuator_error_problem(value, key, symbol)
+            if problem:
+                raise self.err(section, key, problem)
+            setattr(spec, key, value)
         for key in ("mass_parameter", "stiffness_parameter", "damping_parameter", "rig_prefix"):
             setattr(spec, key, self.string(section, t, key, getattr(spec, key)))
 
@@ -374,8 +404,8 @@ class _Parser:
             if path is None:
                 raise self.err(s, "path", 'missing (kind = "csv" needs a file)')
             spec = _replace(spec, path=(self.base_dir / path).resolve())
-            if not spec.path.is_file():
-                raise self.err(s, "path", f"no such file {spec.path}")
+            if file_problem(spec.path):
+                raise self.err(s, "path", f"{file_problem(spec.path)}: {spec.path}")
         return spec
 
     def sensor(self, t: dict[str, Any], cfg: RigConfig) -> None:
@@ -388,6 +418,20 @@ class _Parser:
             self.keys("controller", t, ("kind",))
         self.number("controller", t, "gain_scale", 1.0, math.isfinite, "finite")
         return {"kind": kind, **{k: v for k, v in t.items() if k != "kind"}}
+
+    def adaptation(self, cfg: RigConfig) -> None:
+        """An online-tuned controller must complete one SPSA iteration within the run."""
+        if cfg.controller.get("kind") != "adaptive-lqr":
+            return
+        from vco_cosim.control.adaptive_lqr import OnlineTuning, run_length_problem
+
+        m = cfg.controller.get("m", OnlineTuning.m)
+        if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+            return  # the design names a bad m itself
+        run = f"[simulation] duration {cfg.duration:g} s at step {cfg.step:g} s"
+        problem = run_length_problem(m, cfg.n_steps, run)
+        if problem:
+            raise ConfigError(f"{self.source}: [controller] {problem}")
 
     def vco(self, t: dict[str, Any]) -> dict[str, float]:
         self.keys("vco", t, ("mv", "kv", "cv"))
