@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from vco_cosim.atomic import atomic_folder, atomic_path, write_text
+from vco_cosim.atomic import atomic_path, write_text
 
 
 def test_file_replaced_on_success_and_kept_on_error(tmp_path):
@@ -16,20 +16,6 @@ def test_file_replaced_on_success_and_kept_on_error(tmp_path):
         raise RuntimeError("boom")
     assert path.read_text() == "one"
     assert [p.name for p in path.parent.iterdir()] == ["out.txt"]
-
-
-def test_folder_replaced_whole_on_success_and_kept_on_error(tmp_path):
-    out = tmp_path / "run"
-    with atomic_folder(out) as tmp:
-        (tmp / "x.csv").write_text("1")
-    with atomic_folder(out) as tmp:
-        (tmp / "y.csv").write_text("2")
-    assert [p.name for p in out.iterdir()] == ["y.csv"]
-    with pytest.raises(KeyboardInterrupt), atomic_folder(out) as tmp:
-        (tmp / "z.csv").write_text("3")
-        raise KeyboardInterrupt
-    assert [p.name for p in out.iterdir()] == ["y.csv"]
-    assert [p.name for p in tmp_path.iterdir()] == ["run"]
 
 
 def test_write_json_and_csv_round_trip_and_leave_no_temporary(tmp_path) -> None:

@@ -1,7 +1,9 @@
-"""Atomic outputs: a file or a folder appears complete, or not at all (and an old one stays).
+"""Atomic files: a file appears complete, or not at all (and an old one stays).
 
 Everything is written beside its target (same file system) and renamed into place; an
-error on the way removes the temporary and leaves the previous version untouched.
+error on the way removes the temporary and leaves the previous version untouched. These
+are the low-level writers; a command's output path goes through :mod:`vco_cosim.outputs`
+(checks, markers, whole folders).
 """
 
 from __future__ import annotations
@@ -9,7 +11,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -59,37 +60,3 @@ def write_csv(path: str | Path, frame: pd.DataFrame) -> Path:
     with atomic_path(path) as tmp:
         frame.to_csv(tmp, index=False)
     return Path(path)
-
-
-def replace_folder(new: Path, target: Path) -> None:
-    """Move the folder ``new`` to ``target``; an existing ``target`` is replaced as a whole
-    (moved aside first, restored if the move fails, removed afterwards)."""
-    if not target.exists():
-        os.rename(new, target)
-        return
-    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
-    os.rmdir(old)
-    os.rename(target, old)
-    try:
-        os.rename(new, target)
-    except BaseException:
-        os.rename(old, target)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
-
-
-@contextlib.contextmanager
-def atomic_folder(out: str | Path) -> Iterator[Path]:
-    """Yield a temporary sibling folder; on success it replaces ``out``, on error it goes."""
-    out = Path(out).resolve()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)
-        yield tmp
-        replace_folder(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise

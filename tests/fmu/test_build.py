@@ -240,7 +240,7 @@ def test_bad_model_gives_one_clear_error(
     out = tmp_path / "out"
     out.mkdir()
     (out / "keep.txt").write_text("untouched")
-    rc = main(["build-fmus", "--manifest", str(toml), "--out", str(out)])
+    rc = main(["build-fmus", "--manifest", str(toml), "--out", str(out), "--overwrite"])
     assert rc == 2
     lines = [ln for ln in capsys.readouterr().err.splitlines() if "error" in ln]
     assert len(lines) == 1

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
+from vco_cosim.commands._common import add_overwrite_arguments, overwrite_allowed
 from vco_cosim.paths import fmus_dir, modelica_dir
 
 NAME = "build-fmus"
@@ -30,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="build nothing; exit 1 listing every FMU that is missing or stale",
     )
+    add_overwrite_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,6 +51,11 @@ def run(args: argparse.Namespace) -> int:
             return 1
         print(f"all FMUs in {out} are up to date with {toml}")
         return 0
+    from vco_cosim.outputs import prepare_folder_in_place
+
+    # the folder is updated in place, FMU by FMU; its manifest.json marks it as ours
+    inputs = [toml, Path(toml).parent]
+    prepare_folder_in_place(out, NAME, inputs=inputs, overwrite=overwrite_allowed(args))
     results = build_all(toml, out, only=args.only)
     total = sum(r.seconds for r in results)
     print(f"built {len(results)} FMU(s) into {out} in {total:.1f} s")

@@ -3,6 +3,9 @@
 Runs every combination of a sweep's grid (or each entry of its list) on top of its base
 rig configuration, in local processes or on a Dask cluster, and writes DIR/results.csv
 (one row per run). Rerunning resumes: finished runs (DIR/runs/<id>.json) are skipped.
+DIR is updated in place, file by file (each atomically), so an interrupted campaign is a
+valid one to resume; it must be new, empty or a previous campaign folder (or
+``--overwrite``: the campaign's files are then added to it), checked before anything runs.
 """
 
 from __future__ import annotations
@@ -13,6 +16,8 @@ from pathlib import Path
 
 from vco_cosim.campaign.runner import run_campaign
 from vco_cosim.campaign.sweep import load_sweep
+from vco_cosim.commands._common import add_overwrite_arguments, overwrite_allowed
+from vco_cosim.outputs import mark_folder, prepare_folder_in_place
 
 NAME = "campaign"
 HELP = "run a sweep (grid or list of config overrides) locally or on a Dask cluster"
@@ -37,6 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     progress = parser.add_mutually_exclusive_group()
     progress.add_argument("--progress", dest="progress", action="store_true", default=None)
     progress.add_argument("--no-progress", dest="progress", action="store_false")
+    add_overwrite_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -46,15 +52,20 @@ def run(args: argparse.Namespace) -> int:
 
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
     show = sys.stderr.isatty() if args.progress is None else args.progress
-    stats = run_campaign(
-        sweep,
-        args.out,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        limit=args.limit,
-        retry_failed=args.retry_failed,
-        progress=show,
-    )
+    inputs = [sweep.source, sweep.base_path]
+    out = prepare_folder_in_place(args.out, NAME, inputs=inputs, overwrite=overwrite_allowed(args))
+    try:
+        stats = run_campaign(
+            sweep,
+            args.out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            limit=args.limit,
+            retry_failed=args.retry_failed,
+            progress=show,
+        )
+    finally:
+        mark_folder(out, NAME)
     print(
         f"{stats.results}: {stats.total} runs, {stats.skipped} already done, "
         f"{stats.executed} executed ({stats.failed} failed)"

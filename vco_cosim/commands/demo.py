@@ -15,9 +15,10 @@ from typing import Any
 
 from vco_cosim.analysis.peaks import peak_table
 from vco_cosim.analysis.study import frf_study
-from vco_cosim.atomic import atomic_folder
+from vco_cosim.commands._common import add_overwrite_arguments, config_inputs, overwrite_allowed
 from vco_cosim.commands.frf import format_peaks, write_study
 from vco_cosim.cosim.config import RigConfig
+from vco_cosim.outputs import output_folder
 
 NAME = "demo"
 HELP = "the main job on built-in defaults: LQR-Manual on the RCO rig under white noise"
@@ -37,15 +38,17 @@ DEMO_CONFIG: dict[str, Any] = {
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
     parser.add_argument("--duration", type=float, default=20.0, help="noise run length [s]")
+    add_overwrite_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     doc = {**DEMO_CONFIG, "simulation": {**DEMO_CONFIG["simulation"], "duration": args.duration}}
     cfg = RigConfig.from_dict(doc, source="built-in demo")
-    print("RCO (Table 4.1) + proof-mass actuator (Table 2.1), LQR-Manual (Q = diag{1,1,1.5,1},")
-    print(f"R = 1e-4) with Kalman filter, white noise, {args.duration:g} s at 20 kHz")
-    study = frf_study(cfg, "auto", simulate_too=True)
-    with atomic_folder(args.out) as tmp:
+    inputs = config_inputs(cfg, None)
+    with output_folder(args.out, NAME, inputs=inputs, overwrite=overwrite_allowed(args)) as tmp:
+        print("RCO (Table 4.1) + proof-mass actuator (Table 2.1), LQR-Manual (Q = diag{1,1,1.5,1},")
+        print(f"R = 1e-4) with Kalman filter, white noise, {args.duration:g} s at 20 kHz")
+        study = frf_study(cfg, "auto", simulate_too=True)
         write_study(study, tmp, "RCO, LQR-Manual")
     print("\nexact sampled-data FRF of the linearised FMUs:")
     print(format_peaks(study.peaks))

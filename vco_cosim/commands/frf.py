@@ -5,7 +5,8 @@ closed_db, reduction_db at the open-loop peaks in the configured band), ``frf.pn
 ``frf_estimate.csv`` when the simulated estimate was computed. For linear time-invariant
 rigs with a linear controller the main table is the exact sampled-data response of the
 linearised FMUs; otherwise (or with ``--method estimate``) it is the H1 (white noise) or
-sweep estimate from an open- and a closed-loop run.
+sweep estimate from an open- and a closed-loop run. DIR is checked before anything is
+computed and written whole (:mod:`vco_cosim.outputs`).
 """
 
 from __future__ import annotations
@@ -16,8 +17,13 @@ from pathlib import Path
 import pandas as pd
 
 from vco_cosim.analysis.study import FrfStudy, frf_study
-from vco_cosim.atomic import atomic_folder
-from vco_cosim.commands._common import add_config_arguments, load_run_config
+from vco_cosim.commands._common import (
+    add_config_arguments,
+    config_inputs,
+    load_run_config,
+    overwrite_allowed,
+)
+from vco_cosim.outputs import output_folder
 
 NAME = "frf"
 HELP = "frequency response disturbance -> acceleration, open and closed loop, with peaks"
@@ -70,8 +76,9 @@ def write_study(study: FrfStudy, folder: Path, title: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     cfg = load_run_config(args)
-    study = frf_study(cfg, args.method, simulate_too=not args.no_estimate)
-    with atomic_folder(args.out) as tmp:
+    inputs = config_inputs(cfg, args.config)
+    with output_folder(args.out, NAME, inputs=inputs, overwrite=overwrite_allowed(args)) as tmp:
+        study = frf_study(cfg, args.method, simulate_too=not args.no_estimate)
         write_study(study, tmp, args.config.stem)
     print(
         f"{args.config}: {study.method} FRF, open-loop peaks in {cfg.band[0]:g}-{cfg.band[1]:g} Hz"

@@ -2,8 +2,10 @@
 
 Reruns every case of the suite (default ``regress/suite.toml`` of the repository), checks
 each signal against the tolerance tube of its reference CSV, prints a table and writes
-``report.md`` / ``report.html`` (with a plot per failing signal) into DIR. Exit 0 when all
-pass, 1 on any failure. ``--update`` writes the references instead (all or nothing).
+``report.md`` / ``report.html`` (with a plot per failing signal) into DIR (checked before
+the suite runs, written whole; an existing DIR must be a previous report, or
+``--overwrite``). Exit 0 when all pass, 1 on any failure. ``--update`` writes the
+references instead (all or nothing, each file atomically).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from vco_cosim.commands._common import add_overwrite_arguments, overwrite_allowed
 from vco_cosim.paths import repo_root
 
 NAME = "regress"
@@ -50,11 +53,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="an available controller kind without a reference fails",
     )
+    add_overwrite_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
-    from vco_cosim.regress import check_suite, load_suite, text_table, update_suite, write_report
-    from vco_cosim.regress.report import summary_line
+    from vco_cosim.outputs import output_folder
+    from vco_cosim.regress import check_suite, load_suite, text_table, update_suite
+    from vco_cosim.regress.report import COMMAND, summary_line, write_report_into
 
     suite = load_suite(args.suite or default_suite())
     if args.update:
@@ -67,9 +72,13 @@ def run(args: argparse.Namespace) -> int:
             f"unchanged) in {outcome.wall_time_s:.1f} s"
         )
         return 0
-    outcome = check_suite(suite, args.case, strict=args.strict)
-    print(text_table(outcome))
-    print(summary_line(outcome))
-    folder = write_report(outcome, args.report)
+    inputs = [suite.path, *(case.reference for case in suite.cases)]
+    overwrite = overwrite_allowed(args)
+    with output_folder(args.report, COMMAND, inputs=inputs, overwrite=overwrite) as tmp:
+        outcome = check_suite(suite, args.case, strict=args.strict)
+        print(text_table(outcome))
+        print(summary_line(outcome))
+        write_report_into(outcome, tmp)
+    folder = args.report
     print(f"report: {folder / 'report.html'} ({folder / 'report.md'})")
     return EXIT_FAILED if outcome.failed else 0

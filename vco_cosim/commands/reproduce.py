@@ -1,4 +1,9 @@
-"""`vco-cosim reproduce ID`: ours next to the thesis's value for each row, and a CSV."""
+"""`vco-cosim reproduce ID`: ours next to the thesis's value for each row, and a CSV.
+
+The output folder (default ``out/reproduce/ID``) is checked before anything runs and
+written whole (:mod:`vco_cosim.outputs`); a previous output of `reproduce` is replaced,
+its files (the caches of the tuning reproductions) copied in first.
+"""
 
 from __future__ import annotations
 
@@ -9,8 +14,11 @@ from pathlib import Path
 
 import pandas as pd
 
-from vco_cosim.atomic import write_text
-from vco_cosim.reproduce import available, run_reproduction
+from vco_cosim.commands._common import add_overwrite_arguments, overwrite_allowed
+from vco_cosim.errors import ConfigError
+from vco_cosim.outputs import output_folder
+from vco_cosim.paths import fmus_dir, modelica_dir
+from vco_cosim.reproduce import Reproduction, available, run_reproduction
 
 NAME = "reproduce"
 HELP = "reproduce a thesis table or figure: ours next to the thesis's value"
@@ -21,6 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default=None, help="output folder (default out/reproduce/ID)")
     parser.add_argument("--json", action="store_true", help='print {"id": ..., "rows": [...]}')
     parser.add_argument("--quick", action="store_true", help="fewer seeds/trials (a smoke run)")
+    add_overwrite_arguments(parser)
 
 
 def _format(value: object) -> str:
@@ -31,16 +40,33 @@ def _format(value: object) -> str:
     return str(value)
 
 
+def _move_figures(result: Reproduction, tmp: Path, out: Path) -> None:
+    """Figure paths inside the temporary, as they are after the rename (inside ``out``)."""
+    moved = []
+    for figure in result.figures:
+        try:
+            moved.append(out / Path(figure).relative_to(tmp))
+        except ValueError:
+            moved.append(Path(figure))
+    result.figures = moved
+
+
 def run(args: argparse.Namespace) -> int:
     if args.id is None:
         for rid, title in available().items():
             print(f"{rid:<10} {title}")
         return 0
+    known = available()
+    if args.id not in known:
+        raise ConfigError(f"unknown reproduction {args.id!r}; known: {', '.join(known)}")
     out = Path(args.out or f"out/reproduce/{args.id}")
-    result = run_reproduction(args.id, out, {"quick": args.quick})
-    table = pd.DataFrame(result.rows)
+    safe = {"inputs": [fmus_dir(), modelica_dir()], "overwrite": overwrite_allowed(args)}
+    with output_folder(out, NAME, reuse_previous=True, **safe) as tmp:
+        result = run_reproduction(args.id, tmp, {"quick": args.quick})
+        table = pd.DataFrame(result.rows)
+        table.to_csv(tmp / f"{args.id}.csv", index=False)
+    _move_figures(result, tmp, out)
     csv_path = out / f"{args.id}.csv"
-    write_text(csv_path, table.to_csv(index=False))
     if args.json:
         print(json.dumps(result.as_json(), indent=2))
         return 0

@@ -3,7 +3,8 @@
 For the configured structure and the nominal controller (or --controller controller.json):
 stability and peak reduction at the open-loop peaks for every actuator stiffness error
 ErK and damping error ErC [%] (default -50, -25, 0, 25, 50 each). Writes
-DIR/robustness.csv, DIR/robustness.png (heat map) and DIR/robustness.json (method, peaks).
+DIR/robustness.csv, DIR/robustness.png (heat map) and DIR/robustness.json (method, peaks),
+checked before the map is computed and written whole (:mod:`vco_cosim.outputs`).
 """
 
 from __future__ import annotations
@@ -15,7 +16,9 @@ from pathlib import Path
 
 from vco_cosim.analysis.robustness import DEFAULT_ERRORS_PCT, RobustnessMap, robustness_map
 from vco_cosim.atomic import write_text
+from vco_cosim.commands._common import add_overwrite_arguments, config_inputs, overwrite_allowed
 from vco_cosim.cosim.config import load_config
+from vco_cosim.outputs import output_folder
 
 NAME = "robustness"
 HELP = "ErK x ErC map of stability and peak reduction (Tables 3.2, 3.3, 3.6, 3.7)"
@@ -55,6 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     progress = parser.add_mutually_exclusive_group()
     progress.add_argument("--progress", dest="progress", action="store_true", default=None)
     progress.add_argument("--no-progress", dest="progress", action="store_false")
+    add_overwrite_arguments(parser)
 
 
 def _write_text(path: Path, text: str) -> None:
@@ -65,7 +69,6 @@ def write_map(rmap: RobustnessMap, out: Path, config: Path) -> None:
     """robustness.csv, robustness.json and robustness.png in ``out``."""
     from vco_cosim.report.robustness_plot import plot_robustness_map
 
-    out.mkdir(parents=True, exist_ok=True)
     _write_text(out / "robustness.csv", rmap.table.to_csv(index=False))
     meta = {
         "config": str(config),
@@ -90,15 +93,17 @@ def run(args: argparse.Namespace) -> int:
 
         controller = load_controller(args.controller)
     show = sys.stderr.isatty() if args.progress is None else args.progress
-    rmap = robustness_map(
-        cfg,
-        [e / 100 for e in args.erk],
-        [e / 100 for e in args.erc],
-        controller,
-        args.method,
-        progress=show,
-    )
-    write_map(rmap, args.out, args.config)
+    inputs = [*config_inputs(cfg, args.config), args.controller]
+    with output_folder(args.out, NAME, inputs=inputs, overwrite=overwrite_allowed(args)) as tmp:
+        rmap = robustness_map(
+            cfg,
+            [e / 100 for e in args.erk],
+            [e / 100 for e in args.erc],
+            controller,
+            args.method,
+            progress=show,
+        )
+        write_map(rmap, tmp, args.config)
     print(f"{args.out}: {rmap.method} ({'; '.join(rmap.notes)})")
     print(rmap.table.to_string(index=False, float_format=lambda v: f"{v:.6g}"))
     return 0

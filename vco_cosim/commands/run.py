@@ -6,8 +6,10 @@ acceleration_true, displacement, velocity, force), ``summary.json`` (RMS values,
 two PNG plots; for an online-tuned controller (``adaptive-lqr``) also
 ``adaptation_history.csv`` (θ_k, Δ_k, L̂± and θ_k+1 per SPSA iteration),
 ``adaptation_evaluations.csv`` (L̂ (5.7) per m-sample evaluation), ``theta.png`` and the
-final θ in the summary. Everything is written to a temporary folder beside DIR and renamed into
-place at the end, so an error never leaves a half-written DIR. A run that diverges keeps
+final θ in the summary. DIR is checked before the run (:mod:`vco_cosim.outputs`: an existing
+DIR must be a previous `run` output, or ``--overwrite``) and everything is written to a
+temporary folder beside it, renamed into place at the end, so an error, Ctrl-C or SIGTERM
+never leaves a half-written DIR. A run that diverges keeps
 its record, says ``"stable": false`` and exits with status 3.
 """
 
@@ -20,11 +22,16 @@ from pathlib import Path
 
 import pandas as pd
 
-from vco_cosim.atomic import atomic_folder
-from vco_cosim.commands._common import add_config_arguments, load_run_config
+from vco_cosim.commands._common import (
+    add_config_arguments,
+    config_inputs,
+    load_run_config,
+    overwrite_allowed,
+)
 from vco_cosim.cosim.master import SimulationResult
 from vco_cosim.cosim.runner import run_config
 from vco_cosim.jsonutil import json_safe
+from vco_cosim.outputs import output_folder, resolve_target
 
 NAME = "run"
 HELP = "run one rig configuration (TOML) and write time series, summary and plots"
@@ -113,21 +120,19 @@ def write_theta_plot(history: pd.DataFrame, path: Path) -> Path:
 
 
 def write_results(
-    result: SimulationResult, out: Path, config_path: Path, raw: dict, plots: bool = True
-) -> Path:
-    """Write DIR atomically: build it in a temporary sibling, then rename it into place."""
-    with atomic_folder(out) as tmp:
-        # pandas writes the shortest repr of each float: exact round trip
-        result.data.to_csv(tmp / "timeseries.csv", index=False)
-        for name, table in result.tables.items():
-            table.to_csv(tmp / f"{name}.csv", index=False)
-        doc = summary_document(result, config_path, raw)
-        (tmp / "summary.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
-        if plots:
-            write_plots(result, tmp)
-            if "adaptation_history" in result.tables:
-                write_theta_plot(result.tables["adaptation_history"], tmp / "theta.png")
-    return out.resolve()
+    result: SimulationResult, folder: Path, config_path: Path, raw: dict, plots: bool = True
+) -> None:
+    """Write the run's files into ``folder`` (the temporary of :func:`output_folder`)."""
+    # pandas writes the shortest repr of each float: exact round trip
+    result.data.to_csv(folder / "timeseries.csv", index=False)
+    for name, table in result.tables.items():
+        table.to_csv(folder / f"{name}.csv", index=False)
+    doc = summary_document(result, config_path, raw)
+    (folder / "summary.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    if plots:
+        write_plots(result, folder)
+        if "adaptation_history" in result.tables:
+            write_theta_plot(result.tables["adaptation_history"], folder / "theta.png")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -138,8 +143,11 @@ def run(args: argparse.Namespace) -> int:
 
         controller = load_controller(args.controller)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
-    result = run_config(cfg, controller, progress=progress)
-    out = write_results(result, args.out, args.config, cfg.to_dict(), plots=not args.no_plots)
+    inputs = [*config_inputs(cfg, args.config), args.controller]
+    with output_folder(args.out, NAME, inputs=inputs, overwrite=overwrite_allowed(args)) as tmp:
+        result = run_config(cfg, controller, progress=progress)
+        write_results(result, tmp, args.config, cfg.to_dict(), plots=not args.no_plots)
+    out = resolve_target(args.out)
     s = result.summary()
     if not result.stable:
         print(

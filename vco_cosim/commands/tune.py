@@ -5,8 +5,11 @@ the tuned Q, R: with ``--select best``, the default, the final ψ of the trial w
 expected J (4.18); with ``--select mean`` the mean final ψ over the trials, as Table 4.3),
 ``history.csv`` (trial, iteration, θ, ψ = q1..q4, r, J(θ_k) and the two SPSA losses per
 iteration), ``tuning.png`` (Fig. 4.3) and ``summary.json`` (both controllers' scores).
-Trials run in parallel processes (``--workers``); each writes its history as it goes, and
-``history.csv`` is assembled atomically at the end, also after Ctrl-C.
+Trials run in parallel processes (``--workers``); each writes its history as it goes. DIR is
+built in a temporary sibling (:func:`vco_cosim.outputs.output_folder`), checked before any
+trial runs, and renamed into place whole at the end; after Ctrl-C, SIGTERM or an error the
+old DIR stays untouched and the trials' histories so far are kept, merged in
+``history.csv``, in ``DIR.partial-<stamp>/``, which the message names.
 ``--bench`` times one trial on the fast path against the FMU co-simulation paths.
 """
 
@@ -17,7 +20,6 @@ import json
 import math
 import os
 import shutil
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -26,13 +28,16 @@ from typing import Any
 import pandas as pd
 
 from vco_cosim.atomic import write_csv, write_json
+from vco_cosim.commands._common import add_overwrite_arguments, config_inputs, overwrite_allowed
 from vco_cosim.errors import ConfigError
+from vco_cosim.outputs import json_marker, output_folder, resolve_target
 from vco_cosim.tuning.gains import OfflineSettings
 
 NAME = "tune"
 HELP = "offline SPSA tuning of the VCO-based LQR with the RCO (thesis chapter 4)"
 PSI = ("q1", "q2", "q3", "q4", "r")
 CHECK_TOL = 1e-6  # largest accepted fast-path deviation from the FMU run (relative)
+TRIALS = ".trials"  # per-trial histories, inside the temporary output folder
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -73,6 +78,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--bench-iterations", type=int, default=2, help="FMU-path iterations in --bench"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_overwrite_arguments(parser)
 
 
 def settings_from(args: argparse.Namespace, table: dict[str, Any]) -> Any:
@@ -153,34 +159,53 @@ def run(args: argparse.Namespace) -> int:
     if args.out is None:
         raise ConfigError("--out DIR is required (except with --bench)")
     trials = int(args.trials if args.trials is not None else table.get("trials", 16))
+    if trials < 1 or args.workers < 1:
+        raise ConfigError(f"--trials and --workers must be >= 1, got {trials}, {args.workers}")
     check_select(args.select, args.select_seeds)
-    loss, _ = build_loss(args.config, settings)
-    return _tune(args, loss, settings, trials, seed, cfg)
-
-
-def _tune(args: argparse.Namespace, loss: Any, settings: Any, trials: int, seed: int, cfg) -> int:
-    from vco_cosim.tuning.rco import merge_histories, tune
-
-    out = Path(args.out)
-    trial_dir = out / ".trials"
-    trial_dir.mkdir(parents=True, exist_ok=True)
-    result = None
-    try:
-        result = tune(loss, settings, trials, args.workers, seed, trial_dir,
-                      progress=not args.no_progress, select=args.select,
-                      select_seeds=args.select_seeds)  # fmt: skip
-    finally:
-        if result is None:  # interrupted or failed: keep what the trials recorded
-            parts = [pd.read_csv(p) for p in sorted(trial_dir.glob("trial_*.csv"))]
-            write_csv(out / "history.csv", merge_histories(parts))
-            print(f"vco-cosim tune: partial history written to {out / 'history.csv'}",
-                  file=sys.stderr)  # fmt: skip
-    _write_outputs(out, result, loss, settings, cfg, seed)
-    shutil.rmtree(trial_dir, ignore_errors=True)
+    inputs = config_inputs(cfg, args.config)
+    with output_folder(args.out, NAME, inputs=inputs, overwrite=overwrite_allowed(args),
+                       keep_partial=_keep_partial_history) as tmp:  # fmt: skip
+        loss, _ = build_loss(args.config, settings)
+        summary, selection = _tune(args, tmp, loss, settings, trials, seed, cfg)
+    out = resolve_target(args.out)
+    print(json.dumps(summary, indent=2))
+    print(selection)
+    print(f"written: {out / 'controller.json'}, {out / 'history.csv'}, {out / 'tuning.png'}")
     return 0
 
 
-def _write_outputs(out: Path, result: Any, loss: Any, settings: Any, cfg: Any, seed: int) -> None:
+def _tune(
+    args: argparse.Namespace, tmp: Path, loss: Any, settings: Any, trials: int, seed: int, cfg
+) -> tuple[dict[str, Any], str]:
+    """Run the trials into ``tmp`` and write the outputs there; (summary, selection line)."""
+    from vco_cosim.tuning.rco import tune
+
+    trial_dir = tmp / TRIALS
+    trial_dir.mkdir()
+    result = tune(loss, settings, trials, args.workers, seed, trial_dir,
+                  progress=not args.no_progress, select=args.select,
+                  select_seeds=args.select_seeds)  # fmt: skip
+    summary = _write_outputs(tmp, result, loss, settings, cfg, seed)
+    shutil.rmtree(trial_dir)
+    return summary, _selection_line(result.selection)
+
+
+def _keep_partial_history(tmp: Path) -> bool:
+    """After an interruption: merge the trials' histories so far into ``tmp/history.csv``;
+    False (nothing worth keeping) when no trial recorded anything."""
+    from vco_cosim.tuning.rco import merge_histories
+
+    parts = [pd.read_csv(p) for p in sorted((tmp / TRIALS).glob("trial_*.csv"))]
+    if not parts:
+        return False
+    write_csv(tmp / "history.csv", merge_histories(parts))
+    shutil.rmtree(tmp / TRIALS, ignore_errors=True)
+    return True
+
+
+def _write_outputs(
+    out: Path, result: Any, loss: Any, settings: Any, cfg: Any, seed: int
+) -> dict[str, Any]:
     from vco_cosim.control.base import save_controller
     from vco_cosim.control.design import design_controller
     from vco_cosim.tuning.rco import plot_history
@@ -193,13 +218,12 @@ def _write_outputs(out: Path, result: Any, loss: Any, settings: Any, cfg: Any, s
     ctrl.meta["tuning"] = {"method": "SPSA + RCO (thesis Fig. 4.2)", "trials": result.trials,
                            "iterations": settings.iterations, "seed": seed,
                            "select": sel.select, "selected_trial": sel.trial}  # fmt: skip
+    ctrl.meta["written_by"] = json_marker(NAME)
     save_controller(ctrl, out / "controller.json")
     plot_history(result.history, out / "tuning.png")
     summary = _summary(result, loss, settings)
     write_json(out / "summary.json", summary)
-    print(json.dumps(summary, indent=2))
-    print(_selection_line(sel))
-    print(f"written: {out / 'controller.json'}, {out / 'history.csv'}, {out / 'tuning.png'}")
+    return summary
 
 
 def _summary(result: Any, loss: Any, settings: Any) -> dict[str, Any]:

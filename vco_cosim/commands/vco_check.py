@@ -1,4 +1,8 @@
-"""`vco-cosim vco-check`: the VCO design checks (2.13)-(2.20) and a Bode plot of T_xvx1 (2.5)."""
+"""`vco-cosim vco-check`: the VCO design checks (2.13)-(2.20) and a Bode plot of T_xvx1 (2.5).
+
+The plot is written to exactly the ``--out`` name (a ``.png`` file; a folder is refused with
+a suggested name in it), marked by a PNG tEXt chunk so that a later run may replace it.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vco_cosim.commands._common import add_overwrite_arguments, overwrite_allowed
+from vco_cosim.outputs import output_file, png_metadata
 from vco_cosim.vco.checks import VCOCheck, check_vco
 from vco_cosim.vco.model import natural_frequencies, resonance_frequencies_hz, txvx1
 from vco_cosim.vco.params import ActuatorParams, VCOParams
@@ -33,9 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--m0", type=float, default=a.m0, help=f"actuator mass [kg] ({a.m0:g})")
     parser.add_argument("--k0", type=float, default=a.k0, help=f"actuator stiffness ({a.k0:g})")
     parser.add_argument("--c0", type=float, default=a.c0, help=f"actuator damping ({a.c0:g})")
-    parser.add_argument(
-        "--out", type=Path, default=Path("out/vco_check.png"), help="Bode plot of T_xvx1 (PNG)"
-    )
+    parser.add_argument("--out", default="out/vco_check.png", help="Bode plot of T_xvx1 (.png)")
+    add_overwrite_arguments(parser)
 
 
 def format_check(check: VCOCheck, actuator: ActuatorParams, vco: VCOParams) -> str:
@@ -56,8 +61,14 @@ def format_check(check: VCOCheck, actuator: ActuatorParams, vco: VCOParams) -> s
     return "\n".join(lines)
 
 
-def plot_txvx1(actuator: ActuatorParams, vco: VCOParams, band: tuple[float, float], path: Path):
-    """Bode plot of T_xvx1 (2.5) with the band shaded (like Fig. 2.4)."""
+def plot_txvx1(
+    actuator: ActuatorParams,
+    vco: VCOParams,
+    band: tuple[float, float],
+    path: Path,
+    metadata: dict[str, str] | None = None,
+) -> Path:
+    """Bode plot of T_xvx1 (2.5) with the band shaded (like Fig. 2.4), as PNG at ``path``."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -77,7 +88,7 @@ def plot_txvx1(actuator: ActuatorParams, vco: VCOParams, band: tuple[float, floa
     ax_mag.set_title(f"T_xvx1 (2.5): mv = {vco.mv:g} kg, kv = {vco.kv:g} N/m")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, format="png", dpi=110, metadata=metadata)
     return path
 
 
@@ -85,8 +96,10 @@ def run(args: argparse.Namespace) -> int:
     actuator = ActuatorParams(m0=args.m0, k0=args.k0, c0=args.c0)
     vco = VCOParams(mv=args.mv, kv=args.kv, cv=args.cv)
     band = (float(args.band[0]), float(args.band[1]))
-    check = check_vco(actuator, vco, band)
-    print(format_check(check, actuator, vco))
-    plot_txvx1(actuator, vco, band, args.out)
+    safe = {"overwrite": overwrite_allowed(args), "example": "vco_check.png"}
+    with output_file(args.out, suffixes=(".png",), **safe) as tmp:
+        check = check_vco(actuator, vco, band)
+        print(format_check(check, actuator, vco))
+        plot_txvx1(actuator, vco, band, tmp, metadata=png_metadata(NAME))
     print(f"written: {args.out}")
     return 0 if check.passed else EXIT_VIOLATED

@@ -2,7 +2,9 @@
 plot (reference, tube, result, violation) of each failing signal.
 
 ``write_report(outcome, folder)`` builds ``report.md``, ``report.html`` and ``plots/`` in a
-temporary sibling folder and renames it into place, so a report is never half written.
+temporary sibling folder and renames it into place (:func:`vco_cosim.outputs.output_folder`:
+an existing folder must be a previous regression report, or ``overwrite``), so a report is
+never half written and never replaces what the tool did not write.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from vco_cosim.atomic import atomic_folder
+from vco_cosim.outputs import output_folder
 from vco_cosim.regress.runner import CaseOutcome, SuiteOutcome
 from vco_cosim.regress.tube import SignalCheck
 
@@ -76,14 +78,27 @@ def summary_line(outcome: SuiteOutcome) -> str:
 # --- files -------------------------------------------------------------------------------
 
 
-def write_report(outcome: SuiteOutcome, folder: Path) -> Path:
-    """Write report.md, report.html and plots/*.png into ``folder`` atomically."""
-    folder = Path(folder).resolve()
-    with atomic_folder(folder) as tmp:
-        plots = _plots(outcome, tmp / "plots")
-        (tmp / "report.md").write_text(markdown(outcome, plots))
-        (tmp / "report.html").write_text(html_page(outcome, plots))
-    return folder
+#: The command whose marker a report folder carries.
+COMMAND = "regress"
+
+
+def write_report(outcome: SuiteOutcome, folder: Path, overwrite: bool = False) -> Path:
+    """Write report.md, report.html and plots/*.png into ``folder`` safely and atomically."""
+    with output_folder(folder, COMMAND, inputs=suite_inputs(outcome), overwrite=overwrite) as tmp:
+        write_report_into(outcome, tmp)
+    return Path(folder).resolve()
+
+
+def write_report_into(outcome: SuiteOutcome, tmp: Path) -> None:
+    """The report's files in ``tmp`` (the temporary of an :func:`output_folder`)."""
+    plots = _plots(outcome, tmp / "plots")
+    (tmp / "report.md").write_text(markdown(outcome, plots))
+    (tmp / "report.html").write_text(html_page(outcome, plots))
+
+
+def suite_inputs(outcome: SuiteOutcome) -> list[Path]:
+    """What a report folder must not hold: the suite file and the references."""
+    return [Path(outcome.suite), *(Path(c.reference) for c in outcome.cases if c.reference)]
 
 
 def _plot_name(case: str, signal: str) -> str:

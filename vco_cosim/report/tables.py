@@ -3,8 +3,10 @@
 A :class:`Report` is a list of :class:`Section` s, each a list of captioned
 :class:`Table` s. Writers keep numbers at full precision: XLSX cells hold Python floats
 (openpyxl writes their round-trip repr), CSV uses pandas' shortest round-trip repr,
-Markdown and HTML print ``repr(float)``. Every writer is atomic: it builds the output
-beside its target and renames it into place.
+Markdown and HTML print ``repr(float)``. Every writer goes through
+:mod:`vco_cosim.outputs`: the output is checked (never a file vco-cosim did not write,
+unless ``overwrite``), built beside its target, marked (XLSX keywords, an HTML/Markdown
+comment, the marker file of a CSV folder) and renamed into place.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from __future__ import annotations
 import contextlib
 import html
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,10 +22,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from vco_cosim.atomic import atomic_folder, atomic_path
 from vco_cosim.errors import ConfigError
+from vco_cosim.outputs import output_file, output_folder, text_marker, xlsx_keywords
 
 FORMATS = ("xlsx", "csv", "md", "html")
+#: The command whose marker the report outputs carry.
+COMMAND = "report"
 
 
 @dataclass
@@ -89,21 +93,6 @@ def _rows(frame: pd.DataFrame) -> Iterator[list[Any]]:
         yield [cell_value(v) for v in row]
 
 
-# --- atomic output -------------------------------------------------------------------------
-
-
-def _atomic_file(path: Path, write: Callable[[Path], None]) -> Path:
-    with atomic_path(path) as tmp:
-        write(tmp)
-    return path
-
-
-def _atomic_dir(path: Path, write: Callable[[Path], None]) -> Path:
-    with atomic_folder(path) as tmp:
-        write(tmp)
-    return path
-
-
 # --- writers ---------------------------------------------------------------------------------
 
 
@@ -137,6 +126,8 @@ def _xlsx(report: Report, tmp: Path) -> None:
 
     wb = Workbook()
     wb.remove(wb.active)
+    wb.properties.creator = "vco-cosim"
+    wb.properties.keywords = xlsx_keywords(COMMAND)
     bold = Font(bold=True)
     for section in report.sections:
         ws = wb.create_sheet(section.name[:31])
@@ -230,15 +221,41 @@ def to_html(report: Report) -> str:
     return "\n".join(out)
 
 
-def write_report(report: Report, fmt: str, out: str | Path) -> Path:
-    """Write ``report`` as ``fmt`` (xlsx | csv (a folder) | md | html) to ``out``, atomically."""
-    out = Path(out)
-    if fmt == "xlsx":
-        return _atomic_file(out, lambda tmp: _xlsx(report, tmp))
+def report_output(
+    fmt: str, out: str | Path, *, inputs: Iterable[str | Path] = (), overwrite: bool = False
+) -> contextlib.AbstractContextManager[Path]:
+    """The checked output of a report (a folder for csv, else a file): a context yielding
+    the temporary to write (:func:`write_report_to`), renamed into place on success."""
+    if fmt not in FORMATS:
+        raise ConfigError(f"report format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     if fmt == "csv":
-        return _atomic_dir(out, lambda tmp: _csv(report, tmp))
-    if fmt == "md":
-        return _atomic_file(out, lambda tmp: tmp.write_text(to_markdown(report)))
-    if fmt == "html":
-        return _atomic_file(out, lambda tmp: tmp.write_text(to_html(report)))
-    raise ConfigError(f"report format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+        return output_folder(out, COMMAND, inputs=inputs, overwrite=overwrite)
+    return output_file(out, inputs=inputs, overwrite=overwrite, example=f"report.{fmt}")
+
+
+def write_report_to(report: Report, fmt: str, tmp: Path) -> None:
+    """Write ``report`` as ``fmt`` into the temporary ``tmp`` of :func:`report_output`."""
+    if fmt == "xlsx":
+        _xlsx(report, tmp)
+    elif fmt == "csv":
+        _csv(report, tmp)
+    elif fmt == "md":
+        tmp.write_text(text_marker(COMMAND) + "\n" + to_markdown(report))
+    else:
+        page = to_html(report)
+        head, rest = page.split("\n", 1)
+        tmp.write_text(f"{head}\n{text_marker(COMMAND)}\n{rest}")
+
+
+def write_report(
+    report: Report,
+    fmt: str,
+    out: str | Path,
+    *,
+    inputs: Iterable[str | Path] = (),
+    overwrite: bool = False,
+) -> Path:
+    """Write ``report`` as ``fmt`` (xlsx | csv (a folder) | md | html) to ``out``, safely."""
+    with report_output(fmt, out, inputs=inputs, overwrite=overwrite) as tmp:
+        write_report_to(report, fmt, tmp)
+    return Path(out)
