@@ -52,6 +52,7 @@ def test_run_writes_timeseries_summary_and_plots(fmus, tmp_path: Path) -> None:
     out = tmp_path / "out"
     assert main(["run", str(write(tmp_path, rco())), "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == [
+        ".vco-cosim-output.json",
         "acceleration.png",
         "control.png",
         "summary.json",
@@ -98,7 +99,9 @@ def test_rerun_replaces_the_folder_and_failure_leaves_it(fmus, tmp_path: Path) -
     out = tmp_path / "out"
     out.mkdir()
     (out / "stale.txt").write_text("old")
-    assert main(["run", str(write(tmp_path, rco(0.05))), "--out", str(out), "--no-plots"]) == 0
+    cfg = write(tmp_path, rco(0.05))
+    assert main(["run", str(cfg), "--out", str(out), "--no-plots"]) == 2  # not ours
+    assert main(["run", str(cfg), "--out", str(out), "--no-plots", "--overwrite"]) == 0
     assert not (out / "stale.txt").exists() and (out / "summary.json").exists()
     before = (out / "summary.json").read_text()
     bad = write(tmp_path, rco(0.05, extra="divergence_bound = -1"), "bad.toml")
