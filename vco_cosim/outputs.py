@@ -551,8 +551,8 @@ def prepare_folder_in_place(
 
 
 def mark_folder(folder: Path, command: str) -> None:
-    """Give a folder updated in place its marker (if it exists and has none of its own)."""
-    if folder.is_dir() and folder_owner(folder) != command:
+    """Give a folder updated in place its marker file (if it exists and has none yet)."""
+    if folder.is_dir() and not (folder / MARKER_NAME).is_file():
         from vco_cosim.atomic import write_json
 
         with contextlib.suppress(OSError):
