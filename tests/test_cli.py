@@ -1,0 +1,157 @@
+"""The CLI entry point: Ctrl-C (exit 130) and SIGTERM (exit 143) at any moment, one line and
+no traceback, temporaries removed; warnings as one line (issue 10, defects 8 and 10)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+SIGNALS = [(signal.SIGINT, 130), (signal.SIGTERM, 143)]
+
+# Runs the CLI like the console script does; PAUSE_AT (a module, or "write") makes the
+# process print "PAUSED" and sleep at that point, so that the test can signal it there.
+DRIVER = textwrap.dedent(
+    """
+    import importlib.abc, os, sys, time
+
+    where = os.environ.get("PAUSE_AT", "")
+
+    def pause():
+        print("PAUSED", flush=True)
+        time.sleep(120)
+
+    class PauseOnImport(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path=None, target=None):
+            if name == where:
+                pause()
+            return None
+
+    sys.meta_path.insert(0, PauseOnImport())
+    if where == "write":
+        import vco_cosim.outputs as outputs
+
+        real = outputs.write_marker
+
+        def slow_marker(folder, command, **extra):
+            (folder / "half-written.csv").write_text("x" * 100000)
+            pause()
+            return real(folder, command, **extra)
+
+        outputs.write_marker = slow_marker
+    from vco_cosim.cli import main
+
+    sys.exit(main(sys.argv[1:]))
+    """
+)
+
+
+def start(tmp_path: Path, args: list[str], pause_at: str = "") -> subprocess.Popen:
+    """The CLI in a child process with Ctrl-C enabled (a parent may have it ignored)."""
+    driver = tmp_path / "driver.py"
+    driver.write_text(DRIVER)
+    env = {**os.environ, "PAUSE_AT": pause_at, "PYTHONPATH": str(ROOT)}
+    return subprocess.Popen(
+        [sys.executable, str(driver), *args],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+
+
+def wait_for_pause(proc: subprocess.Popen) -> None:
+    line = proc.stdout.readline()
+    assert line.strip() == "PAUSED", line + proc.stderr.read()
+
+
+def finish(proc: subprocess.Popen) -> tuple[int, str]:
+    _, err = proc.communicate(timeout=300)
+    return proc.returncode, err
+
+
+def hidden(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith("."))
+
+
+def short_config(tmp_path: Path, duration: float) -> Path:
+    cfg = tmp_path / "cfg.toml"
+    text = (EXAMPLES / "rco_lqr.toml").read_text()
+    cfg.write_text(text.replace("duration = 2.0", f"duration = {duration}"))
+    return cfg
+
+
+@pytest.mark.parametrize(("signum", "code"), SIGNALS)
+@pytest.mark.parametrize("module", ["vco_cosim.commands.run", "pandas"])
+def test_signal_while_the_commands_load_is_one_line(tmp_path, signum, code, module) -> None:
+    proc = start(tmp_path, ["presets"], pause_at=module)
+    wait_for_pause(proc)
+    proc.send_signal(signum)
+    rc, err = finish(proc)
+    assert rc == code
+    assert err == "vco-cosim: interrupted\n"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("signum", "code"), SIGNALS)
+def test_signal_during_a_run_leaves_no_temporary(fmus, tmp_path, signum, code) -> None:
+    cfg = short_config(tmp_path, 30.0)
+    proc = start(tmp_path, ["run", str(cfg), "--out", "out", "--no-plots", "--no-progress"])
+    while not [p for p in tmp_path.glob(".out.*")]:  # the temporary: the run has started
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.005)
+    proc.send_signal(signum)
+    rc, err = finish(proc)
+    assert rc == code
+    assert err == "vco-cosim run: interrupted\n"
+    assert hidden(tmp_path) == [] and not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("signum", "code"), SIGNALS)
+def test_signal_during_the_write_keeps_the_old_output(fmus, tmp_path, signum, code) -> None:
+    cfg = short_config(tmp_path, 0.05)
+    args = ["run", str(cfg), "--out", "out", "--no-plots", "--no-progress"]
+    assert finish(start(tmp_path, args))[0] == 0
+    before = (tmp_path / "out" / "summary.json").read_text()
+    proc = start(tmp_path, args, pause_at="write")
+    wait_for_pause(proc)
+    proc.send_signal(signum)
+    rc, err = finish(proc)
+    assert rc == code
+    assert err == "vco-cosim run: interrupted\n"
+    assert (tmp_path / "out" / "summary.json").read_text() == before
+    assert not (tmp_path / "out" / "half-written.csv").exists()
+    assert hidden(tmp_path) == []
+
+
+def test_warnings_are_one_line_without_a_source_path(tmp_path) -> None:
+    cfg = tmp_path / "bad_vco.toml"
+    cfg.write_text((EXAMPLES / "rco_lqr.toml").read_text() + "\n[vco]\nmv = 1.0\n")
+    proc = start(tmp_path, ["design", str(cfg), "--out", "c.json", "--force-vco"])
+    rc, err = finish(proc)
+    assert rc == 0
+    lines = err.splitlines()
+    assert lines and lines[0].startswith("vco-cosim design: warning: VCO unsuitable")
+    assert all(ln.startswith("vco-cosim design: warning: ") for ln in lines), err
+    assert ".py" not in err and "warnings.warn" not in err
+    assert json.loads((tmp_path / "c.json").read_text())["design"]["written_by"]["tool"]
+
+
+def test_the_handlers_of_the_caller_come_back_after_main(tmp_path) -> None:
+    from vco_cosim.cli import main
+
+    before = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
+    assert main(["presets", "--json"]) == 0
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
