@@ -309,7 +309,11 @@ def test_in_place_folder_accepts_its_own_and_refuses_others(work: Path) -> None:
     assert prepare_folder_in_place("camp", "campaign") == work / "camp"
     assert not (work / "camp").exists()  # nothing created
     (work / "camp").mkdir()
-    (work / "camp" / "campaign.json").write_text("{}")  # a campaign from before markers
+    (work / "camp" / "campaign.json").write_text("{}")  # not a campaign's manifest
+    with pytest.raises(OutputError, match="not written by vco-cosim campaign"):
+        prepare_folder_in_place("camp", "campaign")
+    doc = {"sweep_file": "s.toml", "base_hash": "0"}  # a campaign from before markers
+    (work / "camp" / "campaign.json").write_text(json.dumps(doc))
     assert prepare_folder_in_place("camp", "campaign") == work / "camp"
     write_marker(work / "camp", "campaign")
     with pytest.raises(OutputError, match="is an output of vco-cosim campaign, not of build-fmus"):

@@ -43,11 +43,16 @@ MARKER_NAME = ".vco-cosim-output.json"
 MARK_KEY = "vco-cosim-output"
 #: Part of the name of every temporary this module creates beside an output.
 TMP_TAG = ".vco-cosim-tmp-"
-#: Files that mark the folders of commands that wrote them before markers existed.
-LEGACY_MARKS = {"campaign": "campaign.json", "build-fmus": "manifest.json"}
+#: Files (with their keys) that mark the folders of commands that wrote them before
+#: markers existed: a campaign's manifest, the FMU manifest of build-fmus.
+LEGACY_MARKS = {
+    "campaign": ("campaign.json", ("base_hash", "sweep_file")),
+    "build-fmus": ("manifest.json", ("fmus", "presets")),
+}
 #: errno values that mean the device is full.
 FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
 OVERWRITE_HINT = "choose a new one, or add --overwrite (or --force) to replace it"
+IN_PLACE_HINT = "choose a new one, or add --overwrite (or --force) to write into it"
 
 
 class OutputError(VcoCosimError):
@@ -104,9 +109,10 @@ def folder_owner(folder: Path) -> str | None:
         doc = None
     if isinstance(doc, dict) and doc.get("tool") == "vco-cosim":
         return str(doc.get("command"))
-    for command, name in LEGACY_MARKS.items():
+    for command, (name, keys) in LEGACY_MARKS.items():
         with contextlib.suppress(OSError, ValueError):
-            if isinstance(json.loads((folder / name).read_text()), dict):
+            doc = json.loads((folder / name).read_text())
+            if isinstance(doc, dict) and all(k in doc for k in keys):
                 return command
     return None
 
@@ -235,7 +241,12 @@ def refuse_protected(target: Path, shown: str, inputs: Iterable[str | Path | Non
 
 
 def check_folder(
-    target: Path, shown: str, command: str, inputs: Iterable[str | Path | None], overwrite: bool
+    target: Path,
+    shown: str,
+    command: str,
+    inputs: Iterable[str | Path | None],
+    overwrite: bool,
+    hint: str = OVERWRITE_HINT,
 ) -> str:
     """Classify an output folder: ``"absent"``, ``"empty"``, ``"ours"`` (a previous output of
     ``command``) or ``"forced"``; OutputError when it must not be replaced."""
@@ -260,7 +271,7 @@ def check_folder(
         what += f" and {len(entries) - 1} more)" if len(entries) > 1 else ")"
     else:
         what = f"is an output of vco-cosim {owner}, not of {command}"
-    raise OutputError(f"--out {shown}: {what}; {OVERWRITE_HINT}")
+    raise OutputError(f"--out {shown}: {what}; {hint}")
 
 
 def _os_reason(exc: OSError) -> str:
@@ -535,7 +546,7 @@ def prepare_folder_in_place(
     it writable; returns the resolved path. Nothing is created."""
     shown = os.fspath(out)
     target = resolve_target(out)
-    check_folder(target, shown, command, inputs, overwrite)
+    check_folder(target, shown, command, inputs, overwrite, IN_PLACE_HINT)
     where = target
     while not os.path.lexists(where):
         where = where.parent
