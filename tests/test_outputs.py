@@ -332,3 +332,21 @@ def test_signals_are_held_until_the_block_ends() -> None:
         done.append("after the signal")
     assert done == ["after the signal"]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def _sigint_is_ignored() -> bool:
+    return signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+
+
+def test_workers_started_in_the_block_leave_ctrl_c_to_the_parent() -> None:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from vco_cosim.outputs import children_ignore_ctrl_c
+
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(1, mp_context=ctx) as pool:
+        with children_ignore_ctrl_c():
+            future = pool.submit(_sigint_is_ignored)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        assert future.result(timeout=120) is True

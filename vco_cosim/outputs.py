@@ -187,6 +187,21 @@ def deferred_signals() -> Iterator[None]:
             signal.raise_signal(received[0])
 
 
+@contextlib.contextmanager
+def children_ignore_ctrl_c() -> Iterator[None]:
+    """Worker processes started inside the block ignore Ctrl-C (a terminal sends it to the
+    whole process group): the parent alone handles it and stops them, so that no worker
+    prints a traceback. SIGTERM keeps its default (a worker dies at once, silently)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 # --- paths and checks ------------------------------------------------------------------------
 
 

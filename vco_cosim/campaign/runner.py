@@ -15,6 +15,7 @@ gives the same figures locally or on a cluster, up to ``wall_time_s`` and
 
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing
 import os
@@ -189,9 +190,12 @@ Job = tuple[dict[str, Any], str, str, dict[str, Any]]
 
 
 def _local(jobs: list[Job], workers: int) -> Iterator[dict[str, Any]]:
+    from vco_cosim.outputs import children_ignore_ctrl_c
+
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        pending: set[Future] = {pool.submit(execute_run, *job) for job in jobs}
+        with children_ignore_ctrl_c():  # Ctrl-C is this process's to handle
+            pending: set[Future] = {pool.submit(execute_run, *job) for job in jobs}
         try:
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -200,7 +204,15 @@ def _local(jobs: list[Job], workers: int) -> Iterator[dict[str, Any]]:
         except BaseException:
             for fut in pending:
                 fut.cancel()
+            _stop_workers(pool)
             raise
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """End the running runs at once (interrupted campaign: finished runs are kept)."""
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        with contextlib.suppress(Exception):
+            proc.terminate()
 
 
 def connect(address: str, timeout: float = SCHEDULER_TIMEOUT_S) -> Any:

@@ -22,6 +22,7 @@ designs from the mean of the trials' final ψ, as Table 4.3 reports. Both are re
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from collections.abc import Callable
@@ -585,8 +586,11 @@ def _parallel(loss, settings, trials, workers, seed, paths, bar) -> list[pd.Data
     import queue as queue_mod
     from concurrent.futures import ProcessPoolExecutor
 
+    from vco_cosim.outputs import children_ignore_ctrl_c
+
     ctx = mp.get_context("spawn")
-    manager = ctx.Manager()
+    with children_ignore_ctrl_c():  # Ctrl-C: this process sets `stop`, the trials end
+        manager = ctx.Manager()
     q = manager.Queue() if bar is not None else None
     stop = manager.Event()
     old = os.environ.get("OPENBLAS_NUM_THREADS")
@@ -594,12 +598,14 @@ def _parallel(loss, settings, trials, workers, seed, paths, bar) -> list[pd.Data
     try:
         with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init) as ex:
             jobs = [(loss, settings, i, seed, paths[i], q, stop) for i in range(trials)]
-            futs = [ex.submit(_trial_job, job) for job in jobs]
+            with children_ignore_ctrl_c():
+                futs = [ex.submit(_trial_job, job) for job in jobs]
             try:
                 while not all(f.done() for f in futs):
                     _drain(q, bar, queue_mod, timeout=0.2)
             except KeyboardInterrupt:  # running trials stop after their iteration
-                stop.set()
+                with contextlib.suppress(Exception):  # the manager may be gone (SIGTERM)
+                    stop.set()
                 ex.shutdown(wait=True, cancel_futures=True)
                 raise
             _drain(q, bar, queue_mod, timeout=0.0)
