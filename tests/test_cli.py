@@ -155,3 +155,16 @@ def test_the_handlers_of_the_caller_come_back_after_main(tmp_path) -> None:
     before = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
     assert main(["presets", "--json"]) == 0
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+
+
+def test_the_entry_point_imports_nothing_heavy_before_its_handlers() -> None:
+    """The window in which Ctrl-C could still print a traceback stays milliseconds long."""
+    code = (
+        "import sys, vco_cosim.cli; "
+        "print(sorted(m for m in ('numpy', 'pandas', 'matplotlib', 'fmpy', 'scipy') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT
+    )
+    assert out.stdout.strip() == "[]"
