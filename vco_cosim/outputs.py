@@ -205,17 +205,17 @@ def children_ignore_ctrl_c() -> Iterator[None]:
 # --- paths and checks ------------------------------------------------------------------------
 
 
-def resolve_target(out: str | Path) -> Path:
+def resolve_target(out: str | Path, option: str = "--out") -> Path:
     """The absolute, resolved output path (``~`` expanded); OutputError if invalid."""
     raw = os.fspath(out)
     if not raw.strip():
-        raise OutputError("--out: empty path; name a new folder or file")
+        raise OutputError(f"{option}: empty path; name a new folder or file")
     if "\0" in raw:
-        raise OutputError(f"--out {raw!r}: invalid path (NUL character)")
+        raise OutputError(f"{option} {raw!r}: invalid path (NUL character)")
     try:
         return Path(raw).expanduser().resolve()
     except (OSError, RuntimeError) as exc:
-        raise OutputError(f"--out {raw}: invalid path ({exc})") from None
+        raise OutputError(f"{option} {raw}: invalid path ({exc})") from None
 
 
 def _resolved(paths: Iterable[str | Path | None]) -> list[Path]:
@@ -227,6 +227,13 @@ def _resolved(paths: Iterable[str | Path | None]) -> list[Path]:
     return out
 
 
+def _cwd() -> Path | None:
+    try:
+        return Path.cwd().resolve()
+    except OSError:  # the current folder was removed
+        return None
+
+
 def _home() -> Path | None:
     try:
         return Path.home().resolve()
@@ -235,14 +242,15 @@ def _home() -> Path | None:
 
 
 def refuse_protected(target: Path, shown: str, inputs: Iterable[str | Path | None]) -> None:
-    """Folders no command replaces, even with --force (OutputError naming the reason)."""
-    cwd = Path.cwd().resolve()
+    """Folders no command replaces, even with --force (OutputError naming the reason);
+    ``shown`` is the option and path as given, for the message."""
+    cwd = _cwd()
     home = _home()
     if target.parent == target:
         reason = "is the root folder"
     elif target == cwd:
         reason = "is the current folder"
-    elif target in cwd.parents:
+    elif cwd is not None and target in cwd.parents:
         reason = "contains the current folder"
     elif home is not None and (target == home or target in home.parents):
         reason = "is the home folder" if target == home else "contains the home folder"
@@ -252,7 +260,7 @@ def refuse_protected(target: Path, shown: str, inputs: Iterable[str | Path | Non
             return
         what = "is" if held[0] == target else "holds"
         reason = f"{what} {held[0]}, an input of this command"
-    raise OutputError(f"--out {shown}: {reason}; choose a new folder for the output")
+    raise OutputError(f"{shown}: {reason}; choose a new folder for the output")
 
 
 def check_folder(
@@ -269,11 +277,11 @@ def check_folder(
     if not os.path.lexists(target):
         return "absent"
     if not target.is_dir():
-        raise OutputError(f"--out {shown}: is a file, not a folder; choose a new folder name")
+        raise OutputError(f"{shown}: is a file, not a folder; choose a new folder name")
     try:
         entries = sorted(os.listdir(target))
     except OSError as exc:
-        raise OutputError(f"--out {shown}: cannot read the folder ({exc.strerror})") from None
+        raise OutputError(f"{shown}: cannot read the folder ({exc.strerror})") from None
     if not entries:
         return "empty"
     owner = folder_owner(target)
@@ -286,7 +294,7 @@ def check_folder(
         what += f" and {len(entries) - 1} more)" if len(entries) > 1 else ")"
     else:
         what = f"is an output of vco-cosim {owner}, not of {command}"
-    raise OutputError(f"--out {shown}: {what}; {hint}")
+    raise OutputError(f"{shown}: {what}; {hint}")
 
 
 def _os_reason(exc: OSError) -> str:
@@ -305,13 +313,13 @@ def make_parents(target: Path, shown: str) -> list[Path]:
         missing.append(parent)
         parent = parent.parent
     if not parent.is_dir():
-        raise OutputError(f"--out {shown}: {parent} is a file, not a folder")
+        raise OutputError(f"{shown}: {parent} is a file, not a folder")
     try:
         for folder in reversed(missing):
             folder.mkdir()
     except OSError as exc:
         remove_empty(missing)
-        raise OutputError(f"--out {shown}: cannot create {folder} ({_os_reason(exc)})") from None
+        raise OutputError(f"{shown}: cannot create {folder} ({_os_reason(exc)})") from None
     return missing
 
 
@@ -323,7 +331,7 @@ def remove_empty(folders: Iterable[Path]) -> None:
 
 
 def _cannot_write(shown: str, where: Path, exc: OSError) -> OutputError:
-    return OutputError(f"--out {shown}: cannot write in {where} ({_os_reason(exc)})")
+    return OutputError(f"{shown}: cannot write in {where} ({_os_reason(exc)})")
 
 
 def _translated(exc: BaseException, shown: str, where: Path) -> BaseException:
@@ -333,7 +341,7 @@ def _translated(exc: BaseException, shown: str, where: Path) -> BaseException:
     inside = str(exc.filename or "").startswith(str(where))
     if exc.errno in FULL or (inside and exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS)):
         return OutputError(
-            f"--out {shown}: {_os_reason(exc)} while writing in {where}; nothing was replaced"
+            f"{shown}: {_os_reason(exc)} while writing in {where}; nothing was replaced"
         )
     return exc
 
@@ -406,6 +414,7 @@ def output_folder(
     overwrite: bool = False,
     reuse_previous: bool = False,
     keep_partial: Callable[[Path], bool] | None = None,
+    option: str = "--out",
 ) -> Iterator[Path]:
     """Check ``out``, create its temporary sibling at once, and yield it; on success the
     temporary (marked) replaces ``out`` whole, on any error or signal it is removed.
@@ -413,9 +422,10 @@ def output_folder(
     ``reuse_previous`` copies a previous output of ``command`` into the temporary first
     (caches). ``keep_partial(tmp)`` -> True keeps an interrupted or failed temporary under a
     visible name (:func:`partial_name`), named in the re-raised exception's message.
+    ``option`` names the path in messages.
     """
-    shown = os.fspath(out)
-    target = resolve_target(out)
+    shown = f"{option} {os.fspath(out)}"
+    target = resolve_target(out, option)
     state = check_folder(target, shown, command, inputs, overwrite)
     created = make_parents(target, shown)
     tmp = _temp_folder(target, shown)
@@ -487,25 +497,22 @@ def check_file(
 ) -> Path:
     """The resolved path of a file output; OutputError for a folder, a wrong suffix, an input
     of the command, or (without ``overwrite``) a file vco-cosim did not write."""
-    shown = os.fspath(out)
+    raw = os.fspath(out)
+    shown = f"--out {raw}"
     target = resolve_target(out)
-    if shown.endswith(("/", os.sep)) or target.is_dir():
-        raise OutputError(
-            f"--out {shown}: is a folder; give a file name, e.g. {Path(shown) / example}"
-        )
+    if raw.endswith(("/", os.sep)) or target.is_dir():
+        raise OutputError(f"{shown}: is a folder; give a file name, e.g. {Path(raw) / example}")
     if suffixes and target.suffix.lower() not in suffixes:
-        stem = Path(shown).with_suffix(suffixes[0]).name
-        raise OutputError(f"--out {shown}: the file name must end in {suffixes[0]} (e.g. {stem})")
+        stem = Path(raw).with_suffix(suffixes[0]).name
+        raise OutputError(f"{shown}: the file name must end in {suffixes[0]} (e.g. {stem})")
     for p in _resolved(inputs):
         if p == target or (p.exists() and target.exists() and os.path.samefile(p, target)):
-            raise OutputError(f"--out {shown}: is an input of this command; choose another name")
+            raise OutputError(f"{shown}: is an input of this command; choose another name")
     if os.path.lexists(target):
         if not target.is_file():
-            raise OutputError(f"--out {shown}: exists and is not a regular file; choose a new name")
+            raise OutputError(f"{shown}: exists and is not a regular file; choose a new name")
         if not overwrite and not file_is_ours(target):
-            raise OutputError(
-                f"--out {shown}: exists and was not written by vco-cosim; {OVERWRITE_HINT}"
-            )
+            raise OutputError(f"{shown}: exists and was not written by vco-cosim; {OVERWRITE_HINT}")
     return target
 
 
@@ -520,7 +527,7 @@ def output_file(
 ) -> Iterator[Path]:
     """Check ``out`` (:func:`check_file`), create its temporary sibling at once and yield it;
     on success it replaces ``out`` (mode 666 less the umask), on any error it is removed."""
-    shown = os.fspath(out)
+    shown = f"--out {os.fspath(out)}"
     target = check_file(out, inputs, overwrite, example, suffixes)
     created = make_parents(target, shown)
     try:
@@ -559,14 +566,14 @@ def prepare_folder_in_place(
 ) -> Path:
     """Check a folder that ``command`` updates file by file (campaign, build-fmus) and prove
     it writable; returns the resolved path. Nothing is created."""
-    shown = os.fspath(out)
+    shown = f"--out {os.fspath(out)}"
     target = resolve_target(out)
     check_folder(target, shown, command, inputs, overwrite, IN_PLACE_HINT)
     where = target
     while not os.path.lexists(where):
         where = where.parent
     if not where.is_dir():
-        raise OutputError(f"--out {shown}: {where} is a file, not a folder")
+        raise OutputError(f"{shown}: {where} is a file, not a folder")
     try:
         fd, name = tempfile.mkstemp(prefix=TMP_TAG, dir=where)
         os.close(fd)

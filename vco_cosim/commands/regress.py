@@ -74,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     inputs = [suite.path, *(case.reference for case in suite.cases)]
     overwrite = overwrite_allowed(args)
-    with output_folder(args.report, COMMAND, inputs=inputs, overwrite=overwrite) as tmp:
+    safe = {"inputs": inputs, "overwrite": overwrite, "option": "--report"}
+    with output_folder(args.report, COMMAND, **safe) as tmp:
         outcome = check_suite(suite, args.case, strict=args.strict)
         print(text_table(outcome))
         print(summary_line(outcome))
