@@ -24,20 +24,20 @@ DRIVER = textwrap.dedent(
     """
     import importlib.abc, os, sys, time
 
-    where = os.environ.get("PAUSE_AT", "")
-
     def pause():
         print("PAUSED", flush=True)
         time.sleep(120)
 
     class PauseOnImport(importlib.abc.MetaPathFinder):
+        def __init__(self, where):
+            self.where = where
+
         def find_spec(self, name, path=None, target=None):
-            if name == where:
+            if name == self.where:
                 pause()
             return None
 
-    sys.meta_path.insert(0, PauseOnImport())
-    if where == "write":
+    def slow_writes():
         import vco_cosim.outputs as outputs
 
         real = outputs.write_marker
@@ -48,15 +48,24 @@ DRIVER = textwrap.dedent(
             return real(folder, command, **extra)
 
         outputs.write_marker = slow_marker
-    from vco_cosim.cli import main
 
-    sys.exit(main(sys.argv[1:]))
+    if __name__ == "__main__":  # worker processes (spawn) import this file too
+        where = os.environ.get("PAUSE_AT", "")
+        sys.meta_path.insert(0, PauseOnImport(where))
+        if where == "write":
+            slow_writes()
+        from vco_cosim.cli import main
+
+        sys.exit(main(sys.argv[1:]))
     """
 )
 
 
-def start(tmp_path: Path, args: list[str], pause_at: str = "") -> subprocess.Popen:
-    """The CLI in a child process with Ctrl-C enabled (a parent may have it ignored)."""
+def start(
+    tmp_path: Path, args: list[str], pause_at: str = "", session: bool = False
+) -> subprocess.Popen:
+    """The CLI in a child process with Ctrl-C enabled (a parent may have it ignored); with
+    ``session``, in a process group of its own, as a terminal runs it."""
     driver = tmp_path / "driver.py"
     driver.write_text(DRIVER)
     env = {**os.environ, "PAUSE_AT": pause_at, "PYTHONPATH": str(ROOT)}
@@ -68,6 +77,7 @@ def start(tmp_path: Path, args: list[str], pause_at: str = "") -> subprocess.Pop
         stderr=subprocess.PIPE,
         text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        start_new_session=session,
     )
 
 
@@ -168,3 +178,34 @@ def test_the_entry_point_imports_nothing_heavy_before_its_handlers() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT
     )
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.slow
+def test_ctrl_c_to_a_parallel_tune_keeps_the_old_folder_and_no_worker_complains(
+    tmp_path,
+) -> None:
+    """A terminal's Ctrl-C reaches the tune and its worker processes (one process group)."""
+    from vco_cosim.outputs import write_marker
+
+    old = tmp_path / "T"
+    old.mkdir()
+    (old / "history.csv").write_text("trial,iteration,J\n0,0,1.0\n")
+    write_marker(old, "tune")
+    cfg = tmp_path / "tune.toml"
+    text = (EXAMPLES / "tune_rco.toml").read_text()
+    cfg.write_text(text.replace("duration = 2.56", "duration = 0.05"))
+    args = ["tune", str(cfg), "--out", "T", "--trials", "2", "--workers", "2"]
+    proc = start(tmp_path, [*args, "--iterations", "100000", "--no-progress"], session=True)
+    while not list(tmp_path.glob(".T.*/.trials/trial_*.csv")):  # a trial is running
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGINT)
+    rc, err = finish(proc)
+    assert rc == 130
+    assert (
+        err.startswith("vco-cosim tune: interrupted; partial results in ") and "\n" not in err[:-1]
+    )
+    partial = Path(err.strip().split("partial results in ", 1)[1].rstrip("/"))
+    assert partial.name.startswith("T.partial-") and (partial / "history.csv").is_file()
+    assert (old / "history.csv").read_text() == "trial,iteration,J\n0,0,1.0\n"
+    assert hidden(tmp_path) == []
