@@ -350,3 +350,24 @@ def test_workers_started_in_the_block_leave_ctrl_c_to_the_parent() -> None:
             future = pool.submit(_sigint_is_ignored)
         assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
         assert future.result(timeout=120) is True
+
+
+def test_system_folders_repositories_and_the_installation_are_refused(work: Path) -> None:
+    """Checked with the pure check (nothing could be written even if it failed)."""
+    import sys
+
+    import vco_cosim
+    from vco_cosim.outputs import refuse_protected
+
+    (work / "repo" / ".git").mkdir(parents=True)
+    cases = {
+        Path("/no-such-top-level-folder"): "top-level folder",
+        Path("/proc"): "top-level folder or a mount point",
+        work / "repo": "is a git repository",
+        Path(vco_cosim.__file__).parent / "no-such-output": "vco-cosim installation",
+        Path(sys.prefix).resolve() / "no-such-output": "Python environment in use",
+    }
+    for target, reason in cases.items():
+        with pytest.raises(OutputError, match=reason):
+            refuse_protected(target, f"--out {target}", [])
+    refuse_protected(work / "repo" / "results", "--out repo/results", [])  # inside: fine

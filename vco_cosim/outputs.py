@@ -16,8 +16,9 @@ An existing output is replaced only when it is a previous output of the same com
 file: of vco-cosim), when it is empty, or with ``--overwrite`` / ``--force``. Never, not
 even with those: the current folder, an ancestor of it, the home folder, ``/``, a folder
 holding an input of the command, an input file itself, a file where a folder is expected
-(or the reverse). The location is proved writable (its temporary created) before the
-command computes anything.
+(or the reverse); nor a top-level folder (``/usr``, ``/data``), a mount point, a git
+repository, a folder holding the installed package or the Python environment in use. The
+location is proved writable (its temporary created) before the command computes anything.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ import json
 import os
 import shutil
 import signal
+import sys
 import tempfile
 import threading
 import zipfile
@@ -227,6 +229,18 @@ def _resolved(paths: Iterable[str | Path | None]) -> list[Path]:
     return out
 
 
+def _installation() -> list[Path]:
+    """The package's folder and the Python environment running it (not ``/`` or ``/usr``
+    themselves: a prefix that short says nothing about the user's folders)."""
+    paths = _resolved([Path(__file__).parent, sys.prefix, sys.base_prefix])
+    return [p for p in paths if len(p.parts) > 2]
+
+
+def _related(a: Path, b: Path) -> bool:
+    """``a`` is ``b``, inside it, or holds it."""
+    return a == b or a in b.parents or b in a.parents
+
+
 def _cwd() -> Path | None:
     try:
         return Path.cwd().resolve()
@@ -254,6 +268,12 @@ def refuse_protected(target: Path, shown: str, inputs: Iterable[str | Path | Non
         reason = "contains the current folder"
     elif home is not None and (target == home or target in home.parents):
         reason = "is the home folder" if target == home else "contains the home folder"
+    elif target.parent.parent == target.parent or os.path.ismount(target):
+        reason = "is a top-level folder or a mount point"
+    elif os.path.lexists(target / ".git"):
+        reason = "is a git repository"
+    elif any(_related(target, p) for p in _installation()):
+        reason = "is in or holds the vco-cosim installation or the Python environment in use"
     else:
         held = [p for p in _resolved(inputs) if p == target or target in p.parents]
         if not held:
