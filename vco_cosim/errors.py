@@ -25,3 +25,15 @@ class SimulationError(VcoCosimError):
 
 class DesignError(VcoCosimError):
     """A controller cannot be designed from the given weights or plant."""
+
+
+class FmuFaultError(FmuError):
+    """An FMU brought down or stalled the worker process that ran it (the tool survives)."""
+
+
+class FmuCrashError(FmuFaultError):
+    """The worker running the FMUs died (a signal such as SIGSEGV, or an exit) in a call."""
+
+
+class FmuTimeoutError(FmuFaultError):
+    """An FMI call did not return within ``[simulation] fmu_timeout`` seconds."""
