@@ -5,6 +5,10 @@ differences with steps scaled by the state nominals (h_j = rel_step * max(|x_j|,
 rel_step = 1e-5, near the cube root of machine epsilon, balances truncation and round-off),
 or by fmi2GetDirectionalDerivative when the FMU provides it. States are ordered as the
 FMU's ModelStructure/Derivatives list; inputs and outputs as the names passed in.
+
+FMUs are extracted under the run's temporary folder
+(:func:`vco_cosim.cosim.isolation.temp_root`) and every FMI call of a session is marked on
+the breadcrumb (:mod:`vco_cosim.cosim.breadcrumb`), as the co-simulation slaves do.
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from vco_cosim.cosim import breadcrumb
+from vco_cosim.cosim.isolation import temp_root
 from vco_cosim.errors import FmuError
 
 StateSpace = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
@@ -108,29 +114,65 @@ class _MeInstance:
         return jac[:n, :n], jac[:n, n:], jac[n:, :n], jac[n:, n:]
 
 
+class _MarkedFmu:
+    """An fmpy FMU2Model whose FMI methods mark the breadcrumb (``getReal`` ->
+    fmi2GetReal, ...); everything else passes through."""
+
+    def __init__(self, fmu: Any, label: str) -> None:
+        self._fmu = fmu
+        self._crumb = breadcrumb.active()
+        self._base = self._crumb.register(label)
+
+    def __getattr__(self, name: str) -> Any:
+        value = getattr(self._fmu, name)
+        call = name if name.startswith("fmi2") else f"fmi2{name[:1].upper()}{name[1:]}"
+        if not callable(value) or call not in breadcrumb.CALL_ID:
+            return value
+        marked = breadcrumb.marked(self._crumb, self._base | breadcrumb.CALL_ID[call], value)
+        if name != "setTime":
+            return marked
+        reals = self._crumb.reals
+
+        def set_time(t: float) -> Any:
+            reals[breadcrumb.TIME] = t
+            return marked(t)
+
+        return set_time
+
+
+def _marked_model(md: Any, tmp: str, label: str) -> Any:
+    """Load the ME binary of ``md`` from ``tmp`` (the load itself marked as dlopen)."""
+    from fmpy.fmi2 import FMU2Model
+
+    crumb = breadcrumb.active()
+    load = breadcrumb.marked(crumb, crumb.register(label) | breadcrumb.CALL_ID["dlopen"], FMU2Model)
+    fmu = load(
+        guid=md.guid,
+        unzipDirectory=tmp,
+        modelIdentifier=md.modelExchange.modelIdentifier,
+        instanceName="linearize",
+    )
+    return _MarkedFmu(fmu, label)
+
+
 @contextlib.contextmanager
 def _me_session(
     path: Path, parameters: Mapping[str, float] | None, at_time: float = 0.0
 ) -> Iterator[tuple[Any, Any]]:
     """Instantiate, parametrise and initialise the ME interface; clean up afterwards."""
     from fmpy import extract
-    from fmpy.fmi2 import FMU2Model
 
     from vco_cosim.fmu.inspect import open_fmu_description
 
     md = open_fmu_description(path)
     if md.modelExchange is None:
         raise FmuError(f"{path}: no Model-Exchange interface; linearize_fmu needs one")
-    tmp = tempfile.mkdtemp(prefix="vco_lin_")
+    tmp = tempfile.mkdtemp(prefix="vco_lin_", dir=temp_root())
     fmu = None
     try:
         extract(str(path), tmp)
-        fmu = FMU2Model(
-            guid=md.guid,
-            unzipDirectory=tmp,
-            modelIdentifier=md.modelExchange.modelIdentifier,
-            instanceName="linearize",
-        )
+        breadcrumb.active().reals[breadcrumb.TIME] = float(at_time)
+        fmu = _marked_model(md, tmp, f"{path.name} (linearisation)")
         fmu.instantiate()
         fmu.setupExperiment(startTime=0.0)
         _set_parameters(fmu, md, path, parameters or {})

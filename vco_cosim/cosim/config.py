@@ -81,6 +81,10 @@ class RigConfig:
     divergence_bound: float = DEFAULT_DIVERGENCE_BOUND
     fast_path: bool = True
     coupling: str = "predictor"
+    #: seconds one FMI call may take before the run is stopped (None: no limit)
+    fmu_timeout: float | None = None
+    #: run the FMUs in a supervised worker process (vco_cosim.cosim.isolation)
+    isolate: bool = True
     structure: SlaveSpec | None = None
     actuator: ActuatorSpec = field(
         default_factory=lambda: ActuatorSpec(
@@ -219,7 +223,12 @@ class _Parser:
 
     def simulation(self, t: dict[str, Any], cfg: RigConfig) -> None:
         s = "simulation"
-        self.keys(s, t, ("step", "duration", "seed", "divergence_bound", "fast_path", "coupling"))
+        self.keys(
+            s,
+            t,
+            ("step", "duration", "seed", "divergence_bound", "fast_path", "coupling",
+             "fmu_timeout", "isolate"),
+        )  # fmt: skip
         cfg.coupling = self.string(s, t, "coupling", "predictor", ("predictor", "zoh"))
         pos = (lambda v: v > 0), "> 0"
         cfg.step = self.number(s, t, "step", DEFAULT_STEP, *pos)
@@ -233,6 +242,11 @@ class _Parser:
         if not isinstance(fast, bool):
             raise self.err(s, "fast_path", f"must be true or false, got {fast!r}")
         cfg.fast_path = fast
+        cfg.fmu_timeout = self.number(s, t, "fmu_timeout", None, *pos)
+        isolate = t.get("isolate", True)
+        if not isinstance(isolate, bool):
+            raise self.err(s, "isolate", f"must be true or false, got {isolate!r}")
+        cfg.isolate = isolate
         ratio = cfg.duration / cfg.step
         if ratio < 1:
             raise self.err(s, "duration", f"{cfg.duration} s is shorter than one step")

@@ -3,7 +3,8 @@
 The C source is compiled with ``gcc -O2`` on first use into a per-user cache folder
 (``$VCO_COSIM_CACHE`` or ``$XDG_CACHE_HOME/vco-cosim`` or ``~/.cache/vco-cosim``), named
 by the hash of the source, and loaded with ctypes. Without a compiler :func:`load_library`
-returns None and the master falls back to its Python loop (with a warning).
+returns None and the master falls back to its Python loop (with a warning). The loop marks
+every FMI call on the process's breadcrumb (:mod:`vco_cosim.cosim.breadcrumb`).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from vco_cosim.ckernel import load_kernel
+from vco_cosim.cosim import breadcrumb
 from vco_cosim.cosim.signals import RECORD_SIGNALS
 
 SOURCE = Path(__file__).with_name("c") / "fastloop.c"
@@ -44,6 +46,7 @@ class CSlave(ctypes.Structure):
         ("do_step", c_void_p),
         ("out_vr", c_uint * 3),
         ("in_vr", c_uint * 3),
+        ("crumb_base", c_long),
     ]
 
 
@@ -92,6 +95,7 @@ def load_library() -> Any | None:
         POINTER(c_long),
         POINTER(c_int),
         POINTER(c_int),
+        c_void_p,
     ]
     return lib
 
@@ -104,6 +108,7 @@ def c_slave(handles: dict[str, int], out_vr: list[int], in_vr: list[int]) -> CSl
     s.set_real = handles["set_real"]
     s.set_der = handles["set_real_input_derivatives"]
     s.do_step = handles["do_step"]
+    s.crumb_base = handles.get("crumb_base", 0)
     for i, vr in enumerate(out_vr):
         s.out_vr[i] = vr
     for i, vr in enumerate(in_vr):
@@ -176,5 +181,6 @@ def run_chunk(
         ctypes.byref(k_stop),
         ctypes.byref(call),
         ctypes.byref(status),
+        breadcrumb.active().address,
     )
     return result, k_stop.value, call.value, status.value

@@ -10,6 +10,11 @@ overrides before initialization, fast getters/setters bound to fixed value refer
   CVode (BDF, through fmpy's bindings) re-initialised at every communication point because
   the held inputs jump there. Inputs whose slope is set are interpolated linearly inside
   the step, like a CS FMU with ``canInterpolateInputs``.
+
+Every FMI call is marked on this process's breadcrumb (:mod:`vco_cosim.cosim.breadcrumb`)
+before it is made and when it returns, so a supervising parent can name the FMU, the call
+and the simulated time of a crash or a hang; FMUs are extracted under the run's temporary
+folder (:func:`vco_cosim.cosim.isolation.temp_root`) when there is one.
 """
 
 from __future__ import annotations
@@ -27,6 +32,9 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from vco_cosim.cosim import breadcrumb
+from vco_cosim.cosim.breadcrumb import CALL_ID, SEQ, STATE, TIME
+from vco_cosim.cosim.isolation import temp_root
 from vco_cosim.errors import FmuError, SimulationError
 
 Getter = Callable[[], Sequence[float]]
@@ -194,7 +202,9 @@ class _FmiSlave(Slave):
         self.source = self.path.name
         self.md = model_description or read_description(self.path)
         self.variables = variables_of(self.md)
-        self._tmp = tempfile.mkdtemp(prefix=f"vco-cosim-{name}-")
+        self._crumb = breadcrumb.active()
+        self._crumb_base = self._crumb.register(f"{self.source} ({name})")
+        self._tmp = tempfile.mkdtemp(prefix=f"vco-cosim-{name}-", dir=temp_root())
         # the extracted FMU goes with the slave even if close() is never called
         weakref.finalize(self, shutil.rmtree, self._tmp, True)
         self._fmu: Any = None
@@ -205,8 +215,9 @@ class _FmiSlave(Slave):
             from fmpy import extract
 
             extract(str(self.path), unzipdir=self._tmp)
-            self._fmu = self._create()
-            self._fmu.instantiate(callbacks=self._log.callbacks)
+            self._crumb.reals[TIME] = math.nan
+            self._fmu = self._fmi("dlopen", self._create)
+            self._fmi("fmi2Instantiate", self._fmu.instantiate, callbacks=self._log.callbacks)
         except Exception as exc:
             self.close()
             if isinstance(exc, FmuError):
@@ -216,6 +227,17 @@ class _FmiSlave(Slave):
         dll = self._dll = self._fmu.dll
         self._get_real = dll.fmi2GetReal
         self._set_real = dll.fmi2SetReal
+
+    def _code(self, call: str) -> int:
+        """The breadcrumb code of ``call`` on this slave."""
+        return self._crumb_base | CALL_ID[call]
+
+    def _fmi(self, call: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        """``fn(*args, **kwargs)``, marked on the breadcrumb as the FMI function ``call``."""
+        return breadcrumb.marked(self._crumb, self._code(call), fn)(*args, **kwargs)
+
+    def _marked(self, call: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        return breadcrumb.marked(self._crumb, self._code(call), fn)
 
     def last_message(self) -> str:
         """': <the FMU's last error message>' or ''."""
@@ -234,7 +256,7 @@ class _FmiSlave(Slave):
 
     def _call(self, what: str, fn: Callable[..., int], *args: Any) -> None:
         try:
-            status = fn(*args)
+            status = self._fmi(what.split("(", 1)[0], fn, *args)
         except Exception as exc:  # fmpy's wrappers raise FMICallException
             status = getattr(exc, "status", 3)
         if status > 1:
@@ -259,6 +281,7 @@ class _FmiSlave(Slave):
 
     def _enter_init(self, start_time: float) -> None:
         fmu = self._fmu
+        self._crumb.reals[TIME] = start_time
         self._call(
             "fmi2SetupExperiment", fmu.fmi2SetupExperiment, self._comp, 0, 0.0, start_time, 0, 0.0
         )
@@ -271,9 +294,13 @@ class _FmiSlave(Slave):
         vr = (ctypes.c_uint * n)(*vrs)
         buf = (ctypes.c_double * n)()
         get, comp, fail = self._get_real, self._comp, self._fail
+        ints, code = self._crumb.ints, self._code("fmi2GetReal")
 
         def getter() -> Sequence[float]:
+            ints[SEQ] += 1
+            ints[STATE] = code
             status = get(comp, vr, n, buf)
+            ints[STATE] = -code
             if status > 1:
                 fail("fmi2GetReal", status)
             return buf
@@ -285,10 +312,14 @@ class _FmiSlave(Slave):
         vr = (ctypes.c_uint * n)(*vrs)
         buf = (ctypes.c_double * n)()
         set_, comp, fail = self._set_real, self._comp, self._fail
+        ints, code = self._crumb.ints, self._code("fmi2SetReal")
 
         def setter(*values: float) -> None:
             buf[:] = values
+            ints[SEQ] += 1
+            ints[STATE] = code
             status = set_(comp, vr, n, buf)
+            ints[STATE] = -code
             if status > 1:
                 fail("fmi2SetReal", status)
 
@@ -299,14 +330,14 @@ class _FmiSlave(Slave):
         if fmu is not None:
             try:
                 if self._initialized:
-                    fmu.fmi2Terminate(fmu.component)
+                    self._fmi("fmi2Terminate", fmu.fmi2Terminate, fmu.component)
             except Exception:  # terminating a failed instance may fail again
                 pass
             try:
                 if fmu.component is not None:
-                    fmu.freeInstance()
+                    self._fmi("fmi2FreeInstance", fmu.freeInstance)
                 else:
-                    fmu.freeLibrary()
+                    self._fmi("dlclose", fmu.freeLibrary)
             except Exception:
                 pass
         if self._tmp:
@@ -342,6 +373,7 @@ class CoSimSlave(_FmiSlave):
         dll = self._fmu.dll
         self._do_step = dll.fmi2DoStep
         self._set_der = dll.fmi2SetRealInputDerivatives
+        self._step_code = self._code("fmi2DoStep")
 
     def initialize(self, start_time: float) -> None:
         self._enter_init(start_time)
@@ -352,17 +384,26 @@ class CoSimSlave(_FmiSlave):
         order = (ctypes.c_int * n)(*([1] * n))
         buf = (ctypes.c_double * n)()
         set_der, comp, fail = self._set_der, self._comp, self._fail
+        ints, code = self._crumb.ints, self._code("fmi2SetRealInputDerivatives")
 
         def setter(*slopes: float) -> None:
             buf[:] = slopes
+            ints[SEQ] += 1
+            ints[STATE] = code
             status = set_der(comp, vr, n, order, buf)
+            ints[STATE] = -code
             if status > 1:
                 fail("fmi2SetRealInputDerivatives", status)
 
         return setter
 
     def do_step(self, t: float, h: float) -> None:
+        crumb, code = self._crumb, self._step_code
+        crumb.reals[TIME] = t
+        crumb.ints[SEQ] += 1
+        crumb.ints[STATE] = code
         status = self._do_step(self._comp, t, h, 1)
+        crumb.ints[STATE] = -code
         if status > 1:
             self._fail(f"fmi2DoStep(t={t:.6g} s, h={h:.6g} s)", status)
 
@@ -376,6 +417,7 @@ class CoSimSlave(_FmiSlave):
             "set_real": addr(self._set_real),
             "set_real_input_derivatives": addr(self._set_der),
             "do_step": addr(self._do_step),
+            "crumb_base": self._crumb_base,
         }
 
 
@@ -475,12 +517,12 @@ class ModelExchangeSlave(_FmiSlave):
         self._enter_init(start_time)
         fmu = self._fmu
         while True:
-            flags = fmu.newDiscreteStates()
+            flags = self._fmi("fmi2NewDiscreteStates", fmu.newDiscreteStates)
             if flags[1]:
                 raise SimulationError(f"{self.source}: the FMU terminated during initialization")
             if not flags[0]:
                 break
-        fmu.enterContinuousTimeMode()
+        self._fmi("fmi2EnterContinuousTimeMode", fmu.enterContinuousTimeMode)
         self._time = start_time
         self._create_solver(start_time)
 
@@ -491,11 +533,13 @@ class ModelExchangeSlave(_FmiSlave):
             rhs=self._rhs,
             nx=self.md.numberOfContinuousStates,
             nz=0,
-            get_x=fmu.getContinuousStates,
-            set_x=fmu.setContinuousStates,
-            get_dx=fmu.getDerivatives,
-            get_z=fmu.getEventIndicators,
-            get_nominals=fmu.getNominalsOfContinuousStates,
+            get_x=self._marked("fmi2GetContinuousStates", fmu.getContinuousStates),
+            set_x=self._marked("fmi2SetContinuousStates", fmu.setContinuousStates),
+            get_dx=self._marked("fmi2GetDerivatives", fmu.getDerivatives),
+            get_z=self._marked("fmi2GetEventIndicators", fmu.getEventIndicators),
+            get_nominals=self._marked(
+                "fmi2GetNominalsOfContinuousStates", fmu.getNominalsOfContinuousStates
+            ),
             set_time=self._set_time,
             input=_NoInput(),
             startTime=start_time,
@@ -505,19 +549,20 @@ class ModelExchangeSlave(_FmiSlave):
 
     def _rhs(self, t: float, y: Any, ydot: Any, nx: int) -> int:
         """der(x) at (t, y) with the inputs at t, straight through the FMI functions."""
-        dll, comp = self._dll, self._comp
-        status = dll.fmi2SetTime(comp, t)
+        dll, comp, fmi = self._dll, self._comp, self._fmi
+        self._crumb.reals[TIME] = t
+        status = fmi("fmi2SetTime", dll.fmi2SetTime, comp, t)
         inp = self._inputs
         if status <= 1 and inp.vrs:
             dt = t - self._t0
             buf = self._inputs_buf
             for i, value in enumerate(inp.values):
                 buf[i] = value + inp.slopes[i] * dt
-            status = self._set_real(comp, self._inputs_vr, len(inp.vrs), buf)
+            status = fmi("fmi2SetReal", self._set_real, comp, self._inputs_vr, len(inp.vrs), buf)
         if status <= 1:
-            status = dll.fmi2SetContinuousStates(comp, y, nx)
+            status = fmi("fmi2SetContinuousStates", dll.fmi2SetContinuousStates, comp, y, nx)
         if status <= 1:
-            status = dll.fmi2GetDerivatives(comp, ydot, nx)
+            status = fmi("fmi2GetDerivatives", dll.fmi2GetDerivatives, comp, ydot, nx)
         if status > 1:
             self._rhs_error = f"derivatives failed at t={t:.9g} s{self.last_message()}"
             return -1
@@ -531,12 +576,15 @@ class ModelExchangeSlave(_FmiSlave):
         buf = self._inputs_buf
         for i, value in enumerate(inp.values):
             buf[i] = value + inp.slopes[i] * dt
-        status = self._set_real(self._comp, self._inputs_vr, len(inp.vrs), buf)
+        status = self._fmi(
+            "fmi2SetReal", self._set_real, self._comp, self._inputs_vr, len(inp.vrs), buf
+        )
         if status > 1:
             self._fail("fmi2SetReal", status)
 
     def _set_time(self, t: float) -> None:
-        self._fmu.fmi2SetTime(self._comp, t)
+        self._crumb.reals[TIME] = t
+        self._fmi("fmi2SetTime", self._fmu.fmi2SetTime, self._comp, t)
         self._apply_inputs(t)
 
     def _input_slots(self, vrs: Sequence[int]) -> list[int]:
@@ -582,6 +630,7 @@ class ModelExchangeSlave(_FmiSlave):
     def do_step(self, t: float, h: float) -> None:
         t_end = t + h
         self._t0 = t
+        self._crumb.reals[TIME] = t
         solver = self._solver
         try:
             solver.reset(t)

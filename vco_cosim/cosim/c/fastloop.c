@@ -11,6 +11,11 @@
  *   set (F or u, d_k) on the structure, with the slopes (F_end - F)/h and
  *   (d_{k+1} - d_k)/h where enabled; doStep the structure over [t_k, t_k + h).
  * The Python path in vco_cosim/cosim/master.py does exactly the same; a test proves it.
+ *
+ * Breadcrumb (vco_cosim/cosim/breadcrumb.py): before every FMI call the loop adds 1 to
+ * crumb->seq and stores the call's code in crumb->state (the slave's crumb_base | call id),
+ * and the step's time once per step; vco_run negates the state when it returns, so a
+ * supervising parent can tell "stuck in this call" from "returned".
  */
 #include <math.h>
 #include <stddef.h>
@@ -30,7 +35,18 @@ typedef struct {
     unsigned int out_vr[3]; /* structure/rig: x, v, a; actuator: F */
     unsigned int in_vr[3];  /* structure: F_actuator, F_disturbance; rig: u, F_disturbance;
                                actuator: u, x_host, v_host */
+    long crumb_base;        /* breadcrumb code of the slave (its label index << 8) */
 } vco_slave;
+
+typedef struct {
+    volatile long seq;   /* +1 before every FMI call */
+    volatile long state; /* +code during a call, -code after vco_run returned */
+    volatile double t;   /* simulated time of the current step */
+} vco_crumb;
+
+/* call ids: positions in breadcrumb.CALLS (tests/cosim/test_isolation.py checks them) */
+enum { CRUMB_GET_REAL = 6, CRUMB_SET_REAL = 7, CRUMB_SET_DER = 8, CRUMB_DO_STEP = 9 };
+#define MARK(sl, call) (crumb->seq++, crumb->state = (sl)->crumb_base | (call))
 
 typedef struct {
     long n;          /* controller states */
@@ -77,11 +93,10 @@ static double ctrl_step(vco_ctrl *c, double y)
  *        4 = host-motion slopes (v_k, a_k) on the actuator. */
 enum { INTERP_D = 1, PREDICT_F = 2, HOST_SLOPES = 4 };
 
-/* Run steps k_begin .. k_end - 1. act == NULL: s is a monolithic rig FMU. */
-int vco_run(const vco_slave *s, const vco_slave *act, vco_ctrl *ctrl,
-            const double *dist, const double *noise, double h, long k_begin, long k_end,
-            double bound, int flags, vco_record *rec,
-            long *k_stop, int *fail_call, int *fail_status)
+static int run_steps(const vco_slave *s, const vco_slave *act, vco_ctrl *ctrl,
+                     const double *dist, const double *noise, double h, long k_begin,
+                     long k_end, double bound, int flags, vco_record *rec,
+                     long *k_stop, int *fail_call, int *fail_status, vco_crumb *crumb)
 {
     static const int order1[2] = {1, 1};
     double out[3], in[3], slopes[2], F, F_end;
@@ -90,6 +105,8 @@ int vco_run(const vco_slave *s, const vco_slave *act, vco_ctrl *ctrl,
 
     for (k = k_begin; k < k_end; ++k) {
         double t = (double)k * h, x, v, a, y, u, d = dist[k];
+        crumb->t = t;
+        MARK(s, CRUMB_GET_REAL);
         st = s->get_real(s->component, s->out_vr, 3, out);
         if (st > 1) FAIL(CALL_STRUCT_GET, st);
         x = out[0]; v = out[1]; a = out[2];
@@ -107,19 +124,24 @@ int vco_run(const vco_slave *s, const vco_slave *act, vco_ctrl *ctrl,
         slopes[0] = 0.0;
         if (act) {
             in[0] = u; in[1] = x; in[2] = v;
+            MARK(act, CRUMB_SET_REAL);
             st = act->set_real(act->component, act->in_vr, 3, in);
             if (st > 1) FAIL(CALL_ACT_SET, st);
             if (flags & HOST_SLOPES) {
                 slopes[0] = v; slopes[1] = a;
+                MARK(act, CRUMB_SET_DER);
                 st = act->set_der(act->component, &act->in_vr[1], 2, order1, slopes);
                 if (st > 1) FAIL(CALL_ACT_DER, st);
                 slopes[0] = 0.0;
             }
+            MARK(act, CRUMB_GET_REAL);
             st = act->get_real(act->component, act->out_vr, 1, &F);
             if (st > 1) FAIL(CALL_ACT_GET, st);
+            MARK(act, CRUMB_DO_STEP);
             st = act->do_step(act->component, t, h, 1);
             if (st > 1) FAIL(CALL_ACT_STEP, st);
             if (flags & PREDICT_F) {
+                MARK(act, CRUMB_GET_REAL);
                 st = act->get_real(act->component, act->out_vr, 1, &F_end);
                 if (st > 1) FAIL(CALL_ACT_GET, st);
                 slopes[0] = (F_end - F) / h;
@@ -132,16 +154,32 @@ int vco_run(const vco_slave *s, const vco_slave *act, vco_ctrl *ctrl,
         rec->control[k] = u;
         rec->force[k] = F;
         in[1] = d;
+        MARK(s, CRUMB_SET_REAL);
         st = s->set_real(s->component, s->in_vr, 2, in);
         if (st > 1) FAIL(CALL_STRUCT_SET, st);
         if (flags & (INTERP_D | PREDICT_F)) {
             slopes[1] = (flags & INTERP_D) ? (dist[k + 1] - d) / h : 0.0;
+            MARK(s, CRUMB_SET_DER);
             st = s->set_der(s->component, s->in_vr, 2, order1, slopes);
             if (st > 1) FAIL(CALL_STRUCT_DER, st);
         }
+        MARK(s, CRUMB_DO_STEP);
         st = s->do_step(s->component, t, h, 1);
         if (st > 1) FAIL(CALL_STRUCT_STEP, st);
     }
     *k_stop = k_end;
     return VCO_DONE;
+}
+
+/* Run steps k_begin .. k_end - 1. act == NULL: s is a monolithic rig FMU. */
+int vco_run(const vco_slave *s, const vco_slave *act, vco_ctrl *ctrl,
+            const double *dist, const double *noise, double h, long k_begin, long k_end,
+            double bound, int flags, vco_record *rec,
+            long *k_stop, int *fail_call, int *fail_status, vco_crumb *crumb)
+{
+    int result = run_steps(s, act, ctrl, dist, noise, h, k_begin, k_end, bound, flags, rec,
+                           k_stop, fail_call, fail_status, crumb);
+    if (crumb->state > 0)
+        crumb->state = -crumb->state;
+    return result;
 }

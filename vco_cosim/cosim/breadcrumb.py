@@ -1,0 +1,173 @@
+"""The breadcrumb: which FMU call this process is in, kept in a page of shared memory.
+
+Before every FMI call a slave adds 1 to a sequence number and stores the call's code
+(``slave index << 8 | call id``, see :data:`CALLS`); when the call returns it stores the
+negated code. ``fmi2DoStep`` (and the compiled loop, once per step) also stores the
+simulated time. A supervising parent (:mod:`vco_cosim.cosim.isolation`) that forked this
+process before the FMUs were opened reads the same page when its worker dies or stops
+making progress, and names the FMU, the call and the time.
+
+Layout of the page (native int64 / double):
+
+====== =========================================================================
+offset field
+====== =========================================================================
+0      ``seq``: +1 before every call (the watchdog sees progress by it)
+8      ``state``: +code while a call runs, -code once it returned, 0 before any
+16     ``t``: simulated time [s] of the call (NaN before initialisation)
+24     number of registered labels
+256    labels ("file (role)", UTF-8, NUL-terminated), 128 bytes each, index 1, 2, ...
+====== =========================================================================
+
+The compiled loop (``c/fastloop.c``, ``vco_crumb``) writes the first three fields; its
+call ids are the positions of the same names in :data:`CALLS` (a test checks them).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import mmap
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+#: FMI functions (and library loading) a breadcrumb can name; the id is the position
+CALLS: tuple[str, ...] = (
+    "",
+    "dlopen",
+    "fmi2Instantiate",
+    "fmi2SetupExperiment",
+    "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode",
+    "fmi2GetReal",
+    "fmi2SetReal",
+    "fmi2SetRealInputDerivatives",
+    "fmi2DoStep",
+    "fmi2Terminate",
+    "fmi2FreeInstance",
+    "dlclose",
+    "fmi2Reset",
+    "fmi2SetTime",
+    "fmi2SetContinuousStates",
+    "fmi2GetContinuousStates",
+    "fmi2GetDerivatives",
+    "fmi2GetEventIndicators",
+    "fmi2GetNominalsOfContinuousStates",
+    "fmi2CompletedIntegratorStep",
+    "fmi2NewDiscreteStates",
+    "fmi2EnterContinuousTimeMode",
+    "fmi2EnterEventMode",
+    "fmi2GetDirectionalDerivative",
+)
+CALL_ID = {name: i for i, name in enumerate(CALLS)}
+SIZE = 8192
+SEQ, STATE, TIME, COUNT = 0, 1, 2, 3  # int64/double slots
+LABEL_OFFSET, LABEL_BYTES = 256, 128
+MAX_LABELS = (SIZE - LABEL_OFFSET) // LABEL_BYTES
+
+
+@dataclass(frozen=True)
+class Where:
+    """What a breadcrumb says: the last call, whether it is still running, and when."""
+
+    label: str
+    call: str
+    in_call: bool
+    t: float
+    seq: int
+
+    def time_text(self) -> str:
+        """'t = 0.0100 s' (more digits when four decimals would round), '' before t exists."""
+        if not math.isfinite(self.t):
+            return ""
+        text = f"{self.t:.4f}"
+        if abs(float(text) - self.t) > 1e-9 * max(1.0, abs(self.t)):
+            text = f"{self.t:.6g}"
+        return f"t = {text} s"
+
+
+class Breadcrumb:
+    """One page of anonymous shared memory (a forked child's stores reach the parent)."""
+
+    def __init__(self) -> None:
+        self.memory = mmap.mmap(-1, SIZE)  # MAP_SHARED | MAP_ANONYMOUS
+        self.ints = memoryview(self.memory).cast("q")
+        self.reals = memoryview(self.memory).cast("d")
+        self.reals[TIME] = math.nan
+        self.address = ctypes.addressof(ctypes.c_char.from_buffer(self.memory))
+
+    def register(self, label: str) -> int:
+        """The code base (index << 8) of the slave ``label``, e.g. 'sdof.fmu (structure)'."""
+        data = label.encode("utf-8", "replace")[: LABEL_BYTES - 1]
+        count = self.ints[COUNT]
+        for index in range(1, min(count, MAX_LABELS) + 1):
+            if self._label_bytes(index) == data:
+                return index << 8
+        index = count % MAX_LABELS + 1
+        start = LABEL_OFFSET + (index - 1) * LABEL_BYTES
+        self.memory[start : start + LABEL_BYTES] = data.ljust(LABEL_BYTES, b"\0")
+        self.ints[COUNT] = count + 1
+        return index << 8
+
+    def _label_bytes(self, index: int) -> bytes:
+        start = LABEL_OFFSET + (index - 1) * LABEL_BYTES
+        return self.memory[start : start + LABEL_BYTES].split(b"\0", 1)[0]
+
+    def enter(self, code: int, t: float | None = None) -> None:
+        """Mark the start of the call ``code`` (at simulated time ``t``, if given)."""
+        if t is not None:
+            self.reals[TIME] = t
+        self.ints[SEQ] += 1
+        self.ints[STATE] = code
+
+    def leave(self, code: int) -> None:
+        """Mark the return of the call ``code``."""
+        self.ints[STATE] = -code
+
+    def progress(self) -> tuple[int, int]:
+        """(seq, state): unchanged while the process is stuck in one call."""
+        return self.ints[SEQ], self.ints[STATE]
+
+    def where(self) -> Where | None:
+        """The last call recorded, or None when no FMU call was ever made."""
+        state = self.ints[STATE]
+        if state == 0:
+            return None
+        code = abs(state)
+        index, call = code >> 8, code & 0xFF
+        label = self._label_bytes(index).decode("utf-8", "replace") if index else ""
+        name = CALLS[call] if call < len(CALLS) else f"FMI call {call}"
+        return Where(label or "an FMU", name, state > 0, self.reals[TIME], self.ints[SEQ])
+
+
+_active: Breadcrumb | None = None
+
+
+def active() -> Breadcrumb:
+    """The breadcrumb slaves of this process write to (a private one unless isolated)."""
+    global _active
+    if _active is None:
+        _active = Breadcrumb()
+    return _active
+
+
+def activate(crumb: Breadcrumb) -> None:
+    """Make ``crumb`` the breadcrumb of this process (the isolated worker, after fork)."""
+    global _active
+    _active = crumb
+
+
+def marked(crumb: Breadcrumb, code: int, fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``fn`` with the call ``code`` marked on ``crumb`` around it."""
+    ints = crumb.ints
+
+    def call(*args: Any, **kwargs: Any) -> Any:
+        ints[SEQ] += 1
+        ints[STATE] = code
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            ints[STATE] = -code
+
+    return call
