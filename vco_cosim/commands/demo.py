@@ -18,6 +18,7 @@ from vco_cosim.analysis.study import frf_study
 from vco_cosim.atomic import atomic_folder
 from vco_cosim.commands.frf import format_peaks, write_study
 from vco_cosim.cosim.config import RigConfig
+from vco_cosim.cosim.isolation import call_isolated
 
 NAME = "demo"
 HELP = "the main job on built-in defaults: LQR-Manual on the RCO rig under white noise"
@@ -44,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = RigConfig.from_dict(doc, source="built-in demo")
     print("RCO (Table 4.1) + proof-mass actuator (Table 2.1), LQR-Manual (Q = diag{1,1,1.5,1},")
     print(f"R = 1e-4) with Kalman filter, white noise, {args.duration:g} s at 20 kHz")
-    study = frf_study(cfg, "auto", simulate_too=True)
+    study = call_isolated(frf_study, cfg, "auto", simulate_too=True)
     with atomic_folder(args.out) as tmp:
         write_study(study, tmp, "RCO, LQR-Manual")
     print("\nexact sampled-data FRF of the linearised FMUs:")

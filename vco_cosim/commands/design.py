@@ -11,12 +11,17 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from vco_cosim.atomic import write_text
 from vco_cosim.commands._common import add_config_arguments, load_run_config
+from vco_cosim.cosim.isolation import call_isolated, isolation_options
 from vco_cosim.cosim.rig import build_rig
 from vco_cosim.cosim.runner import design_from_config
 from vco_cosim.errors import DesignError
+
+if TYPE_CHECKING:
+    from vco_cosim.cosim.config import RigConfig
 
 NAME = "design"
 HELP = "design the configured controller and write controller.json"
@@ -27,13 +32,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="controller.json to write")
 
 
-def run(args: argparse.Namespace) -> int:
-    cfg = load_run_config(args)
+def designed(cfg: RigConfig) -> dict:
+    """controller.json content of ``cfg``'s controller (the rig gives the nominal actuator)."""
     with build_rig(cfg) as rig:
         controller = design_from_config(cfg, rig)
     if not hasattr(controller, "to_dict"):
         raise DesignError(f"controller kind {cfg.controller.get('kind')!r} cannot be exported")
-    doc = controller.to_dict()
+    return controller.to_dict()
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = load_run_config(args)
+    doc = call_isolated(designed, cfg, **isolation_options(cfg))
     doc.setdefault("design", {})["band_hz"] = list(cfg.band)
     write_text(args.out, json.dumps(doc, indent=2) + "\n")
     order = len(doc.get("A", []))

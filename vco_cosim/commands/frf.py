@@ -18,6 +18,7 @@ import pandas as pd
 from vco_cosim.analysis.study import FrfStudy, frf_study
 from vco_cosim.atomic import atomic_folder
 from vco_cosim.commands._common import add_config_arguments, load_run_config
+from vco_cosim.cosim.isolation import call_isolated, isolation_options
 
 NAME = "frf"
 HELP = "frequency response disturbance -> acceleration, open and closed loop, with peaks"
@@ -70,7 +71,9 @@ def write_study(study: FrfStudy, folder: Path, title: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     cfg = load_run_config(args)
-    study = frf_study(cfg, args.method, simulate_too=not args.no_estimate)
+    study = call_isolated(
+        frf_study, cfg, args.method, simulate_too=not args.no_estimate, **isolation_options(cfg)
+    )
     with atomic_folder(args.out) as tmp:
         write_study(study, tmp, args.config.stem)
     print(

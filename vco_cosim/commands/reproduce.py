@@ -10,6 +10,7 @@ from pathlib import Path
 import pandas as pd
 
 from vco_cosim.atomic import write_text
+from vco_cosim.cosim.isolation import call_isolated
 from vco_cosim.reproduce import available, run_reproduction
 
 NAME = "reproduce"
@@ -37,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"{rid:<10} {title}")
         return 0
     out = Path(args.out or f"out/reproduce/{args.id}")
-    result = run_reproduction(args.id, out, {"quick": args.quick})
+    result = call_isolated(run_reproduction, args.id, out, {"quick": args.quick})
     table = pd.DataFrame(result.rows)
     csv_path = out / f"{args.id}.csv"
     write_text(csv_path, table.to_csv(index=False))

@@ -16,6 +16,7 @@ from pathlib import Path
 from vco_cosim.analysis.robustness import DEFAULT_ERRORS_PCT, RobustnessMap, robustness_map
 from vco_cosim.atomic import write_text
 from vco_cosim.cosim.config import load_config
+from vco_cosim.cosim.isolation import call_isolated, isolation_options
 
 NAME = "robustness"
 HELP = "ErK x ErC map of stability and peak reduction (Tables 3.2, 3.3, 3.6, 3.7)"
@@ -90,13 +91,15 @@ def run(args: argparse.Namespace) -> int:
 
         controller = load_controller(args.controller)
     show = sys.stderr.isatty() if args.progress is None else args.progress
-    rmap = robustness_map(
+    rmap = call_isolated(
+        robustness_map,
         cfg,
         [e / 100 for e in args.erk],
         [e / 100 for e in args.erc],
         controller,
         args.method,
         progress=show,
+        **isolation_options(cfg),
     )
     write_map(rmap, args.out, args.config)
     print(f"{args.out}: {rmap.method} ({'; '.join(rmap.notes)})")

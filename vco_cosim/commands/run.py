@@ -22,6 +22,7 @@ import pandas as pd
 
 from vco_cosim.atomic import atomic_folder
 from vco_cosim.commands._common import add_config_arguments, load_run_config
+from vco_cosim.cosim.isolation import call_isolated, isolation_options
 from vco_cosim.cosim.master import SimulationResult
 from vco_cosim.cosim.runner import run_config
 from vco_cosim.jsonutil import json_safe
@@ -138,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
 
         controller = load_controller(args.controller)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
-    result = run_config(cfg, controller, progress=progress)
+    result = call_isolated(run_config, cfg, controller, progress=progress, **isolation_options(cfg))
     out = write_results(result, args.out, args.config, cfg.to_dict(), plots=not args.no_plots)
     s = result.summary()
     if not result.stable:
