@@ -79,17 +79,24 @@ def summary_figures(summary: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
+def _summary(cfg: Any) -> dict[str, Any]:
+    from vco_cosim.cosim.runner import run_config
+
+    return run_config(cfg).summary()
+
+
 def execute_run(
     base: dict[str, Any], base_dir: str, source: str, overrides: dict[str, Any]
 ) -> dict[str, Any]:
-    """Run one configuration; never raises: a failure is a row with status "error"."""
+    """Run one configuration in an isolated worker (a crashing FMU fails this run only);
+    never raises: a failure is a row with status "error"."""
     from vco_cosim.cosim.config import RigConfig
-    from vco_cosim.cosim.runner import run_config
+    from vco_cosim.cosim.isolation import call_isolated, isolation_options
 
     row: dict[str, Any] = {"run_id": run_id(overrides), "overrides": overrides}
     try:
         cfg = RigConfig.from_dict(apply_overrides(base, overrides), source, Path(base_dir))
-        summary = run_config(cfg).summary()
+        summary = call_isolated(_summary, cfg, **isolation_options(cfg))
     except Exception as exc:  # noqa: BLE001 - recorded, the campaign goes on
         kind = "" if isinstance(exc, VcoCosimError) else f"{type(exc).__name__}: "
         row.update(status="error", error=f"{kind}{exc}".strip())

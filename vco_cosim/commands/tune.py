@@ -154,21 +154,26 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--out DIR is required (except with --bench)")
     trials = int(args.trials if args.trials is not None else table.get("trials", 16))
     check_select(args.select, args.select_seeds)
-    loss, _ = build_loss(args.config, settings)
+    from vco_cosim.cosim.isolation import call_isolated, isolation_options
+
+    # the loss linearises the FMUs or opens the rig: isolated like every FMU call
+    loss, _ = call_isolated(build_loss, args.config, settings, **isolation_options(cfg))
     return _tune(args, loss, settings, trials, seed, cfg)
 
 
 def _tune(args: argparse.Namespace, loss: Any, settings: Any, trials: int, seed: int, cfg) -> int:
+    from vco_cosim.cosim.isolation import call_isolated, isolation_options
     from vco_cosim.tuning.rco import merge_histories, tune
 
+    isolation = isolation_options(cfg) if settings.loss == "fmu" else {"isolate": False}
     out = Path(args.out)
     trial_dir = out / ".trials"
     trial_dir.mkdir(parents=True, exist_ok=True)
     result = None
     try:
-        result = tune(loss, settings, trials, args.workers, seed, trial_dir,
-                      progress=not args.no_progress, select=args.select,
-                      select_seeds=args.select_seeds)  # fmt: skip
+        result = call_isolated(tune, loss, settings, trials, args.workers, seed, trial_dir,
+                               progress=not args.no_progress, select=args.select,
+                               select_seeds=args.select_seeds, **isolation)  # fmt: skip
     finally:
         if result is None:  # interrupted or failed: keep what the trials recorded
             parts = [pd.read_csv(p) for p in sorted(trial_dir.glob("trial_*.csv"))]

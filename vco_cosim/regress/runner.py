@@ -142,11 +142,11 @@ class _Simulated:
 def simulate_run(run: Run) -> _Simulated:
     """Configure and simulate one run (its signals at full rate, plus the header meta)."""
     from vco_cosim.cosim.config import RigConfig
-    from vco_cosim.cosim.runner import run_config
+    from vco_cosim.cosim.isolation import call_isolated, isolation_options
 
     cfg = RigConfig.from_dict(run.doc, source=run.spec.source, base_dir=run.spec.base_dir)
-    result = run_config(cfg)
     columns = ["time", *run.spec.signals]
+    data, stable, message = call_isolated(_record, cfg, columns, **isolation_options(cfg))
     meta = {
         "case": run.name,
         "controller_kind": cfg.controller.get("kind", "none"),
@@ -159,7 +159,15 @@ def simulate_run(run: Run) -> _Simulated:
         "vco_cosim": _version(),
         "created": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
     }
-    return _Simulated(result.data[columns].copy(), result.stable, result.message, meta)
+    return _Simulated(data, stable, message, meta)
+
+
+def _record(cfg: Any, columns: list[str]) -> tuple[pd.DataFrame, bool, str]:
+    """The run's ``columns``, stability and message (what crosses the isolation pipe)."""
+    from vco_cosim.cosim.runner import run_config
+
+    result = run_config(cfg)
+    return result.data[columns].copy(), result.stable, result.message
 
 
 def _portable(doc: dict[str, Any], base: Path) -> dict[str, Any]:
