@@ -13,6 +13,7 @@ per FMU, here it is per command or per run):
 - Ctrl-C (SIGINT) in the parent: the worker is killed, KeyboardInterrupt; SIGTERM: the
   worker is killed, then the parent ends by the same signal.
 
+Warnings the worker would show are shown by the parent when the worker has finished.
 Every FMU extraction of the worker goes under one temporary folder (:func:`temp_root`)
 that the parent creates and removes once the worker has ended, however it ended. The
 worker runs in its own process group (killed as a whole, with any processes it started)
@@ -293,7 +294,8 @@ def _worker_main(
         _in_worker = True
         activate(worker.crumb)
         os.environ[TEMP_ENV] = worker.root
-        _send(w, _outcome(fn, args, kwargs))
+        shown = _collect_warnings()
+        _send(w, (*_outcome(fn, args, kwargs), shown))
         status = 0
     except BaseException:  # noqa: BLE001 - nothing may escape a forked child
         status = 1
@@ -319,6 +321,20 @@ def _detach(parent: int) -> None:
         os._exit(1)
 
 
+def _collect_warnings() -> list[tuple]:
+    """Warnings the worker would show, kept to be shown by the parent (in its order)."""
+    shown: list[tuple] = []
+
+    def keep(message: Any, category: type, filename: str, lineno: int, *_: Any) -> None:
+        module = sys.modules.get(category.__module__)
+        if getattr(module, category.__qualname__, None) is not category:
+            category = UserWarning  # not importable, so not picklable
+        shown.append((str(message), category, filename, lineno))
+
+    warnings.showwarning = keep
+    return shown
+
+
 def _outcome(fn: Callable, args: tuple, kwargs: dict) -> tuple:
     try:
         return ("ok", fn(*args, **kwargs))
@@ -338,9 +354,11 @@ def _portable(exc: BaseException) -> BaseException:
 
 
 def _unpack(payload: tuple) -> Any:
+    for text, category, filename, lineno in payload[-1]:
+        warnings.warn_explicit(text, category, filename, lineno)
     if payload[0] == "ok":
         return payload[1]
-    _, exc, tb = payload
+    _, exc, tb, _ = payload
     if not isinstance(exc, VcoCosimError):
         exc.add_note(f"raised in the isolated FMU worker:\n{tb}")
     raise exc
@@ -356,7 +374,7 @@ def _send(fd: int, payload: tuple) -> None:
     except Exception as exc:  # noqa: BLE001 - an unpicklable result is an error of fn
         buffers = []
         err = RuntimeError(f"the result cannot be sent back from the FMU worker ({exc})")
-        meta = pickle.dumps(("error", err, traceback.format_exc()), protocol=5)
+        meta = pickle.dumps(("error", err, traceback.format_exc(), payload[-1]), protocol=5)
     views = [b.raw() for b in buffers]
     head = struct.pack(f"<QQ{len(views)}Q", len(meta), len(views), *(v.nbytes for v in views))
     for part in (head, meta, *views):
