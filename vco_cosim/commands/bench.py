@@ -6,12 +6,22 @@ process: the project's master (compiled loop for the linear controller), the mas
 generic Python loop, and a naive loop - fmpy ``FMU2Slave`` ``setReal``/``doStep``/
 ``getReal`` with Python lists and ``controller.step`` every step. The real-time factor is
 simulated time over wall time.
+
+FMU isolation (``vco_cosim.cosim.isolation``, what `run` and the other commands use): the
+compiled loop runs alternately here and in isolated workers until each variant has taken
+``--isolation-wall`` seconds (best run counts), which gives ``isolated_rtf`` and
+``isolation_ratio`` (isolated over in-process speed; ``rtf`` is the best in-process run
+of all); ``isolation_overhead_s`` is the extra wall time of one whole isolated
+`run_config` (fork, FMU instantiation in the worker, record transfer, clean-up) over the
+same call in this process.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -20,9 +30,10 @@ import numpy as np
 
 from vco_cosim.cosim import fastpath
 from vco_cosim.cosim.config import RigConfig
+from vco_cosim.cosim.isolation import call_isolated
 from vco_cosim.cosim.master import simulate
 from vco_cosim.cosim.rig import Rig, build_rig
-from vco_cosim.cosim.runner import design_from_config
+from vco_cosim.cosim.runner import design_from_config, run_config
 from vco_cosim.cosim.signals import disturbance_samples, rng_streams
 
 NAME = "bench"
@@ -38,6 +49,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=3,
         help="runs per loop; the fastest counts, as with timeit (default 3)",
+    )
+    parser.add_argument(
+        "--isolation-wall",
+        type=float,
+        default=1.0,
+        help="seconds of compiled-loop wall time per variant, in-process and isolated (1)",
     )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
 
@@ -58,6 +75,14 @@ def bench_config(duration: float) -> RigConfig:
 
 def naive_loop(rig: Rig, controller: Any, duration: float, h: float, seed: int) -> float:
     """Wall time of the naive fmpy loop over ``duration`` (fresh instances of rig's FMUs)."""
+
+    with tempfile.TemporaryDirectory(prefix="vco-cosim-naive-") as tmp:
+        return _naive_loop(rig, controller, duration, h, seed, Path(tmp))
+
+
+def _naive_loop(
+    rig: Rig, controller: Any, duration: float, h: float, seed: int, tmp: Path
+) -> float:
     from fmpy import extract
     from fmpy.fmi2 import FMU2Slave
 
@@ -71,7 +96,7 @@ def naive_loop(rig: Rig, controller: Any, duration: float, h: float, seed: int) 
         md = slave.md
         fmu = FMU2Slave(
             guid=md.guid,
-            unzipDirectory=extract(str(slave.path)),
+            unzipDirectory=extract(str(slave.path), str(tmp / slave.name)),
             modelIdentifier=md.coSimulation.modelIdentifier,
             instanceName=f"naive-{slave.name}",
         )
@@ -105,8 +130,54 @@ def naive_loop(rig: Rig, controller: Any, duration: float, h: float, seed: int) 
     return wall
 
 
-def measure(duration: float, repeat: int = 3) -> dict[str, Any]:
-    """Run the three loops (each ``repeat`` times, fastest counts) and return the figures."""
+def _fast_walls(cfg: RigConfig, runs: int) -> list[float]:
+    """Wall times of ``runs`` compiled-loop runs of ``cfg`` on one rig (in the caller's
+    process: an isolated worker when called through call_isolated)."""
+    with build_rig(cfg) as rig:
+        ctrl = design_from_config(cfg, rig)
+        return [simulate(rig, ctrl).wall_time_s for _ in range(runs)]
+
+
+def isolation_figures(
+    cfg: RigConfig, rig: Rig, ctrl: Any, first_wall: float, min_wall: float
+) -> dict[str, Any]:
+    """The compiled loop in this process and in isolated workers, alternately, until each
+    has run ``min_wall`` s; plus the end-to-end overhead of one isolated run_config."""
+    per_round = max(1, math.ceil(min_wall / 5.0 / max(first_wall, 1e-6)))
+    here: list[float] = []
+    isolated: list[float] = []
+    while sum(here) < min_wall or sum(isolated) < min_wall:
+        here += [simulate(rig, ctrl).wall_time_s for _ in range(per_round)]
+        isolated += call_isolated(_fast_walls, cfg, per_round)
+    duration = cfg.duration
+    return {
+        "in_process_rtf": duration / min(here),
+        "isolated_rtf": duration / min(isolated),
+        "isolated_steps_per_s": cfg.n_steps / min(isolated),
+        "isolation_ratio": min(here) / min(isolated),
+        "isolation_runs": [len(here), len(isolated)],
+        "isolation_wall_s": [sum(here), sum(isolated)],
+        "isolation_overhead_s": _isolation_overhead(cfg),
+    }
+
+
+def _isolation_overhead(cfg: RigConfig, repeat: int = 3) -> float:
+    """Best isolated run_config wall minus best in-process run_config wall [s]."""
+
+    def best(call: Any) -> float:
+        walls = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            call()
+            walls.append(time.perf_counter() - t0)
+        return min(walls)
+
+    return best(lambda: call_isolated(run_config, cfg)) - best(lambda: run_config(cfg))
+
+
+def measure(duration: float, repeat: int = 3, isolation_wall: float = 1.0) -> dict[str, Any]:
+    """Run the three loops (each ``repeat`` times, fastest counts) and the isolation
+    comparison (``isolation_wall`` s per variant), and return the figures."""
     cfg = bench_config(duration)
     n = cfg.n_steps
     fastpath.load_library()  # compile (once) outside the timed region
@@ -118,8 +189,9 @@ def measure(duration: float, repeat: int = 3) -> dict[str, Any]:
             key=lambda r: r.wall_time_s,
         )
         naive_wall = min(naive_loop(rig, ctrl, duration, cfg.step, cfg.seed) for _ in range(repeat))
+        isolation = isolation_figures(cfg, rig, ctrl, fast.wall_time_s, isolation_wall)
     agree = float(np.max(np.abs(fast.data["acceleration"] - python.data["acceleration"])))
-    wall = fast.wall_time_s
+    wall = min(fast.wall_time_s, duration / isolation["in_process_rtf"])  # best of all runs
     rtf = duration / wall
     naive_rtf = duration / naive_wall
     return {
@@ -141,6 +213,7 @@ def measure(duration: float, repeat: int = 3) -> dict[str, Any]:
         "rig": "rco (sdof.fmu) + proof-mass (actuator.fmu), CS",
         "controller": "lqr (LQR-Manual) + Kalman filter",
         "fmus": [str(Path(rig.structure.path).name), str(Path(rig.actuator.path).name)],
+        **isolation,
     }
 
 
@@ -151,6 +224,7 @@ def format_table(r: dict[str, Any]) -> str:
             r["steps_per_s"],
             r["rtf"],
         ),
+        ("master, compiled loop, isolated", r["isolated_steps_per_s"], r["isolated_rtf"]),
         ("master, generic Python loop", r["python_steps_per_s"], r["python_rtf"]),
         ("naive fmpy loop", r["naive_steps_per_s"], r["naive_rtf"]),
     ]
@@ -161,6 +235,13 @@ def format_table(r: dict[str, Any]) -> str:
     ]
     lines += [f"{name:32s} {sps:12.0f} {rtf:8.1f}" for name, sps, rtf in rows]
     lines.append(f"speedup over the naive loop: {r['speedup']:.1f}x")
+    here, isolated = r["isolation_wall_s"]
+    lines.append(
+        f"FMU isolation: compiled loop at {r['isolation_ratio']:.3f}x its in-process speed "
+        f"(best of {r['isolation_runs'][1]} isolated / {r['isolation_runs'][0]} in-process "
+        f"runs, {isolated:.1f} s / {here:.1f} s of wall); "
+        f"{1e3 * r['isolation_overhead_s']:.0f} ms per isolated run (fork, FMU start, transfer)"
+    )
     return "\n".join(lines)
 
 
@@ -171,6 +252,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--duration must be > 0, got {args.duration}")
     if args.repeat < 1:
         raise ConfigError(f"--repeat must be >= 1, got {args.repeat}")
-    result = measure(args.duration, args.repeat)
+    if not args.isolation_wall > 0:
+        raise ConfigError(f"--isolation-wall must be > 0, got {args.isolation_wall}")
+    result = measure(args.duration, args.repeat, args.isolation_wall)
     print(json.dumps(result, indent=2) if args.json else format_table(result))
     return 0
