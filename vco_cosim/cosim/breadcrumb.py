@@ -20,7 +20,10 @@ offset field
 ====== =========================================================================
 
 The compiled loop (``c/fastloop.c``, ``vco_crumb``) writes the first three fields; its
-call ids are the positions of the same names in :data:`CALLS` (a test checks them).
+call ids are the positions of the same names in :data:`CALLS` (a test checks them). The
+Python slaves' per-step calls go through small C trampolines (``c/marked.c``,
+:func:`hot_call`) that do the marks, as stores in Python cost about as much as the ctypes
+call they mark.
 """
 
 from __future__ import annotations
@@ -30,7 +33,11 @@ import math
 import mmap
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
 from typing import Any
+
+from vco_cosim.ckernel import load_kernel
 
 #: FMI functions (and library loading) a breadcrumb can name; the id is the position
 CALLS: tuple[str, ...] = (
@@ -171,3 +178,54 @@ def marked(crumb: Breadcrumb, code: int, fn: Callable[..., Any]) -> Callable[...
             ints[STATE] = -code
 
     return call
+
+
+# --- marked calls in C, for the Python slaves' per-step calls ----------------------------
+
+SOURCE = Path(__file__).with_name("c") / "marked.c"
+_PD, _PU = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_uint)
+
+
+class MarkedCall(ctypes.Structure):
+    """``vco_marked`` of c/marked.c: the FMU function, its component, the crumb, the code."""
+
+    _fields_ = [
+        ("fn", ctypes.c_void_p),
+        ("component", ctypes.c_void_p),
+        ("crumb", ctypes.c_void_p),
+        ("code", ctypes.c_long),
+    ]
+
+
+_ARGTYPES = {
+    "get_real": [_PU, ctypes.c_size_t, _PD],
+    "set_real": [_PU, ctypes.c_size_t, _PD],
+    "set_der": [_PU, ctypes.c_size_t, ctypes.POINTER(ctypes.c_int), _PD],
+    "do_step": [ctypes.c_double, ctypes.c_double, ctypes.c_int],
+}
+
+
+@cache
+def marked_kernel() -> Any | None:
+    """The compiled trampolines of c/marked.c, or None without a C compiler."""
+    try:
+        lib = load_kernel(SOURCE, "marked")
+    except OSError:
+        return None
+    for kind, args in _ARGTYPES.items():
+        fn = getattr(lib, f"vco_marked_{kind}")
+        fn.restype = ctypes.c_int
+        fn.argtypes = [ctypes.POINTER(MarkedCall), *args]
+    return lib
+
+
+def hot_call(crumb: Breadcrumb, code: int, fn: Any, component: int, kind: str) -> tuple:
+    """``(call, first)``: ``call(first, *args)`` is ``fn(component, *args)`` with the call
+    ``code`` marked on ``crumb`` (in C when it can be compiled). ``kind``: get_real,
+    set_real, set_der or do_step (the FMI 2.0 signature of ``fn``)."""
+    lib = marked_kernel()
+    if lib is None:
+        return marked(crumb, code, fn), component
+    address = ctypes.cast(fn, ctypes.c_void_p).value
+    handle = MarkedCall(address, component, crumb.address, code)
+    return getattr(lib, f"vco_marked_{kind}"), ctypes.byref(handle)

@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from vco_cosim.cosim import breadcrumb
-from vco_cosim.cosim.breadcrumb import CALL_ID, SEQ, STATE, TIME
+from vco_cosim.cosim.breadcrumb import CALL_ID, TIME
 from vco_cosim.cosim.isolation import temp_root
 from vco_cosim.errors import FmuError, SimulationError
 
@@ -239,6 +239,10 @@ class _FmiSlave(Slave):
     def _marked(self, call: str, fn: Callable[..., Any]) -> Callable[..., Any]:
         return breadcrumb.marked(self._crumb, self._code(call), fn)
 
+    def _hot(self, call: str, fn: Any, kind: str) -> tuple[Callable[..., int], Any]:
+        """(function, first argument) of a marked per-step FMI call (see hot_call)."""
+        return breadcrumb.hot_call(self._crumb, self._code(call), fn, self._comp, kind)
+
     def last_message(self) -> str:
         """': <the FMU's last error message>' or ''."""
         return self._log.last(self.instance_name)
@@ -293,14 +297,11 @@ class _FmiSlave(Slave):
         n = len(vrs)
         vr = (ctypes.c_uint * n)(*vrs)
         buf = (ctypes.c_double * n)()
-        get, comp, fail = self._get_real, self._comp, self._fail
-        ints, code = self._crumb.ints, self._code("fmi2GetReal")
+        get, comp = self._hot("fmi2GetReal", self._get_real, "get_real")
+        fail = self._fail
 
         def getter() -> Sequence[float]:
-            ints[SEQ] += 1
-            ints[STATE] = code
             status = get(comp, vr, n, buf)
-            ints[STATE] = -code
             if status > 1:
                 fail("fmi2GetReal", status)
             return buf
@@ -311,15 +312,12 @@ class _FmiSlave(Slave):
         n = len(vrs)
         vr = (ctypes.c_uint * n)(*vrs)
         buf = (ctypes.c_double * n)()
-        set_, comp, fail = self._set_real, self._comp, self._fail
-        ints, code = self._crumb.ints, self._code("fmi2SetReal")
+        set_, comp = self._hot("fmi2SetReal", self._set_real, "set_real")
+        fail = self._fail
 
         def setter(*values: float) -> None:
             buf[:] = values
-            ints[SEQ] += 1
-            ints[STATE] = code
             status = set_(comp, vr, n, buf)
-            ints[STATE] = -code
             if status > 1:
                 fail("fmi2SetReal", status)
 
@@ -373,7 +371,7 @@ class CoSimSlave(_FmiSlave):
         dll = self._fmu.dll
         self._do_step = dll.fmi2DoStep
         self._set_der = dll.fmi2SetRealInputDerivatives
-        self._step_code = self._code("fmi2DoStep")
+        self._step, self._step_first = self._hot("fmi2DoStep", self._do_step, "do_step")
 
     def initialize(self, start_time: float) -> None:
         self._enter_init(start_time)
@@ -383,27 +381,19 @@ class CoSimSlave(_FmiSlave):
         vr = (ctypes.c_uint * n)(*vrs)
         order = (ctypes.c_int * n)(*([1] * n))
         buf = (ctypes.c_double * n)()
-        set_der, comp, fail = self._set_der, self._comp, self._fail
-        ints, code = self._crumb.ints, self._code("fmi2SetRealInputDerivatives")
+        set_der, comp = self._hot("fmi2SetRealInputDerivatives", self._set_der, "set_der")
+        fail = self._fail
 
         def setter(*slopes: float) -> None:
             buf[:] = slopes
-            ints[SEQ] += 1
-            ints[STATE] = code
             status = set_der(comp, vr, n, order, buf)
-            ints[STATE] = -code
             if status > 1:
                 fail("fmi2SetRealInputDerivatives", status)
 
         return setter
 
     def do_step(self, t: float, h: float) -> None:
-        crumb, code = self._crumb, self._step_code
-        crumb.reals[TIME] = t
-        crumb.ints[SEQ] += 1
-        crumb.ints[STATE] = code
-        status = self._do_step(self._comp, t, h, 1)
-        crumb.ints[STATE] = -code
+        status = self._step(self._step_first, t, h, 1)
         if status > 1:
             self._fail(f"fmi2DoStep(t={t:.6g} s, h={h:.6g} s)", status)
 
