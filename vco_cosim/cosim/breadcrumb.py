@@ -225,7 +225,20 @@ def hot_call(crumb: Breadcrumb, code: int, fn: Any, component: int, kind: str) -
     set_real, set_der or do_step (the FMI 2.0 signature of ``fn``)."""
     lib = marked_kernel()
     if lib is None:
-        return marked(crumb, code, fn), component
+        return (_marked_step if kind == "do_step" else marked)(crumb, code, fn), component
     address = ctypes.cast(fn, ctypes.c_void_p).value
     handle = MarkedCall(address, component, crumb.address, code)
     return getattr(lib, f"vco_marked_{kind}"), ctypes.byref(handle)
+
+
+def _marked_step(crumb: Breadcrumb, code: int, fn: Any) -> Callable[..., int]:
+    """fmi2DoStep marked in Python, with the time before and after (as c/marked.c)."""
+    step, reals = marked(crumb, code, fn), crumb.reals
+
+    def call(component: Any, t: float, h: float, no_prior: int) -> int:
+        reals[TIME] = t
+        status = step(component, t, h, no_prior)
+        reals[TIME] = t + h
+        return status
+
+    return call

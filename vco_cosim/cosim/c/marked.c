@@ -62,5 +62,6 @@ int vco_marked_do_step(const vco_marked *m, double t, double h, int no_prior)
     ENTER(m);
     st = ((do_step_t)m->fn)(m->component, t, h, no_prior);
     LEAVE(m);
+    m->crumb->t = t + h; /* where the FMU now is, for the calls that follow */
     return st;
 }
