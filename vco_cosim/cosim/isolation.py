@@ -93,7 +93,18 @@ def call_isolated(
         try:
             return _Worker(root, fmu_timeout).run(fn, args, kwargs)
         finally:
-            shutil.rmtree(root, ignore_errors=True)
+            with _signals_deferred():  # a second Ctrl-C does not stop the clean-up
+                shutil.rmtree(root, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """SIGINT and SIGTERM wait (blocked, not lost) until the block ends."""
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
 @contextlib.contextmanager
@@ -133,17 +144,18 @@ class _Worker:
 
     def run(self, fn: Callable[..., T], args: tuple, kwargs: dict) -> T:
         r, w = os.pipe()
+        open_fds = {r, w}  # an interrupt may come anywhere: never close one twice
         try:
             self._start(r, w, fn, args, kwargs)
+            open_fds.discard(w)
             os.close(w)
-            w = -1
             payload = self._collect(r)
         finally:
-            os.close(r)
-            if w >= 0:
-                os.close(w)
-            if self.pid and not self.reaped:
-                self._kill_and_reap()
+            with _signals_deferred():
+                for fd in open_fds:
+                    os.close(fd)
+                if self.pid and not self.reaped:
+                    self._kill_and_reap()
         return _unpack(payload)
 
     def _start(self, r: int, w: int, fn: Callable, args: tuple, kwargs: dict) -> None:
@@ -151,10 +163,12 @@ class _Worker:
             with contextlib.suppress(Exception):
                 stream.flush()
         parent = os.getpid()
-        pid = _fork()
-        if pid == 0:
-            _worker_main(self, parent, r, w, fn, args, kwargs)
-        self.pid = pid
+        # no Ctrl-C between the fork and knowing the worker's pid (it would run on alone)
+        with _signals_deferred():
+            pid = _fork()
+            if pid == 0:
+                _worker_main(self, parent, r, w, fn, args, kwargs)
+            self.pid = pid
         with contextlib.suppress(OSError):  # also done by the child: no race on kill
             os.setpgid(pid, pid)
 
@@ -283,7 +297,13 @@ def _fork() -> int:
 
 
 def _worker_main(
-    worker: _Worker, parent: int, r: int, w: int, fn: Callable, args: tuple, kwargs: dict
+    worker: _Worker,
+    parent: int,
+    r: int,
+    w: int,
+    fn: Callable,
+    args: tuple,
+    kwargs: dict,
 ) -> NoReturn:
     """Run ``fn`` in the forked child and send the outcome; never returns."""
     global _in_worker
@@ -291,6 +311,7 @@ def _worker_main(
     try:
         os.close(r)
         _detach(parent)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
         _in_worker = True
         activate(worker.crumb)
         os.environ[TEMP_ENV] = worker.root
