@@ -24,6 +24,7 @@ or inside a worker already, ``fn`` runs in this process.
 from __future__ import annotations
 
 import contextlib
+import faulthandler
 import os
 import pickle
 import select
@@ -328,11 +329,13 @@ def _worker_main(
 
 
 def _detach(parent: int) -> None:
-    """Own process group, no SIGINT (the parent decides), die with the parent (Linux)."""
+    """Own process group, no SIGINT (the parent decides), no fault dump, die with the
+    parent (Linux)."""
     with contextlib.suppress(OSError):
         os.setpgid(0, 0)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    faulthandler.disable()  # the parent reports a crash, in one line
     if sys.platform.startswith("linux"):
         import ctypes
 
