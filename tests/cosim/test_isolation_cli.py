@@ -92,6 +92,7 @@ def leftovers(folder: Path) -> list[str]:
             "hang.fmu (structure) did not return from fmi2DoStep within 1 s (t = 0.0100 s)",
         ),
     ],
+    ids=["segfault-in-step", "abort", "instantiate", "exit-init", "get-real", "hang-timeout"],
 )
 def test_run_reports_the_fault_in_one_line(
     faulty, tmp_path, fresh_tmp, capsys, fmu, simulation, message
@@ -122,6 +123,7 @@ def test_the_same_rig_with_a_healthy_fmu_runs(faulty, tmp_path, fresh_tmp) -> No
             "within 1 s (t = 0.0000 s)",
         ),
     ],
+    ids=["linearisation", "estimate", "linearisation-hang"],
 )
 def test_frf_reports_the_fault(
     faulty, tmp_path, fresh_tmp, capsys, fmu, args, simulation, message
@@ -136,6 +138,7 @@ def test_frf_reports_the_fault(
 @pytest.mark.parametrize(
     ("fmu", "method", "message"),
     [("crash_linearize.fmu", "auto", LINEARIZE_CRASH), ("crash.fmu", "simulate", STEP_CRASH)],
+    ids=["linearisation", "simulation"],
 )
 def test_robustness_reports_the_fault(
     faulty, tmp_path, fresh_tmp, capsys, fmu, method, message
@@ -161,6 +164,7 @@ def test_design_survives_a_crash_in_instantiate(faulty, tmp_path, fresh_tmp, cap
     assert not out.exists() and leftovers(fresh_tmp) == []
 
 
+@pytest.mark.slow
 def test_campaign_records_the_crash_as_that_run_s_error(faulty, tmp_path, fresh_tmp) -> None:
     rig(faulty, tmp_path, "healthy.fmu", name="base")
     sweep = tmp_path / "sweep.toml"
@@ -232,6 +236,7 @@ def test_ctrl_c_stops_a_hanging_fmu(faulty, tmp_path) -> None:
     assert (code, err.strip(), left) == (130, "vco-cosim run: interrupted", [])
 
 
+@pytest.mark.slow
 def test_sigterm_stops_a_hanging_fmu_and_cleans_up(faulty, tmp_path) -> None:
     code, err, left = _cli_on_a_hanging_fmu(faulty, tmp_path, signal.SIGTERM)
     assert (code, err.strip(), left) == (-signal.SIGTERM, "", [])
