@@ -3,6 +3,7 @@ temporary folder left behind (defect 5 of issue 10)."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -240,3 +241,14 @@ def test_ctrl_c_stops_a_hanging_fmu(faulty, tmp_path) -> None:
 def test_sigterm_stops_a_hanging_fmu_and_cleans_up(faulty, tmp_path) -> None:
     code, err, left = _cli_on_a_hanging_fmu(faulty, tmp_path, signal.SIGTERM)
     assert (code, err.strip(), left) == (-signal.SIGTERM, "", [])
+
+
+def test_bench_reports_the_fast_path_with_and_without_isolation(fmus, capsys) -> None:
+    args = ["bench", "--json", "--duration", "0.02", "--repeat", "1", "--isolation-wall", "0.05"]
+    assert main(args) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert all(n >= 1 for n in r["isolation_runs"])
+    assert all(wall >= 0.05 for wall in r["isolation_wall_s"])
+    assert r["isolated_rtf"] > 0 and r["isolation_overhead_s"] > 0
+    assert r["isolation_ratio"] == pytest.approx(r["isolated_rtf"] / r["in_process_rtf"])
+    assert r["rtf"] >= r["in_process_rtf"]  # the best in-process run of all counts

@@ -11,7 +11,8 @@ FMU isolation (``vco_cosim.cosim.isolation``, what `run` and the other commands 
 compiled loop runs alternately here and in isolated workers until each variant has taken
 ``--isolation-wall`` seconds (best run counts), which gives ``isolated_rtf`` and
 ``isolation_ratio`` (isolated over in-process speed; ``rtf`` is the best in-process run
-of all); ``isolation_overhead_s`` is the extra wall time of one whole isolated
+of all), ``isolation_cpu_ratio`` the same by CPU time (steadier on a loaded machine);
+``isolation_overhead_s`` is the extra wall time of one whole isolated
 `run_config` (fork, FMU instantiation in the worker, record transfer, clean-up) over the
 same call in this process.
 """
@@ -130,12 +131,21 @@ def _naive_loop(
     return wall
 
 
-def _fast_walls(cfg: RigConfig, runs: int) -> list[float]:
-    """Wall times of ``runs`` compiled-loop runs of ``cfg`` on one rig (in the caller's
-    process: an isolated worker when called through call_isolated)."""
+def _timed_runs(rig: Rig, ctrl: Any, runs: int) -> list[tuple[float, float]]:
+    """(wall, CPU) seconds of ``runs`` compiled-loop runs (CPU time: what other processes
+    on a loaded machine do not inflate)."""
+    out = []
+    for _ in range(runs):
+        cpu = time.thread_time()
+        wall = simulate(rig, ctrl).wall_time_s
+        out.append((wall, time.thread_time() - cpu))
+    return out
+
+
+def _timed_runs_of(cfg: RigConfig, runs: int) -> list[tuple[float, float]]:
+    """:func:`_timed_runs` on a rig of its own (in an isolated worker, through call_isolated)."""
     with build_rig(cfg) as rig:
-        ctrl = design_from_config(cfg, rig)
-        return [simulate(rig, ctrl).wall_time_s for _ in range(runs)]
+        return _timed_runs(rig, design_from_config(cfg, rig), runs)
 
 
 def isolation_figures(
@@ -144,19 +154,20 @@ def isolation_figures(
     """The compiled loop in this process and in isolated workers, alternately, until each
     has run ``min_wall`` s; plus the end-to-end overhead of one isolated run_config."""
     per_round = max(1, math.ceil(min_wall / 5.0 / max(first_wall, 1e-6)))
-    here: list[float] = []
-    isolated: list[float] = []
-    while sum(here) < min_wall or sum(isolated) < min_wall:
-        here += [simulate(rig, ctrl).wall_time_s for _ in range(per_round)]
-        isolated += call_isolated(_fast_walls, cfg, per_round)
-    duration = cfg.duration
+    here: list[tuple[float, float]] = []
+    isolated: list[tuple[float, float]] = []
+    while sum(w for w, _ in here) < min_wall or sum(w for w, _ in isolated) < min_wall:
+        here += _timed_runs(rig, ctrl, per_round)
+        isolated += call_isolated(_timed_runs_of, cfg, per_round)
+    (wall_here, cpu_here), (wall_iso, cpu_iso) = np.min(here, axis=0), np.min(isolated, axis=0)
     return {
-        "in_process_rtf": duration / min(here),
-        "isolated_rtf": duration / min(isolated),
-        "isolated_steps_per_s": cfg.n_steps / min(isolated),
-        "isolation_ratio": min(here) / min(isolated),
+        "in_process_rtf": cfg.duration / wall_here,
+        "isolated_rtf": cfg.duration / wall_iso,
+        "isolated_steps_per_s": cfg.n_steps / wall_iso,
+        "isolation_ratio": float(wall_here / wall_iso),
+        "isolation_cpu_ratio": float(cpu_here / cpu_iso),
         "isolation_runs": [len(here), len(isolated)],
-        "isolation_wall_s": [sum(here), sum(isolated)],
+        "isolation_wall_s": [sum(w for w, _ in here), sum(w for w, _ in isolated)],
         "isolation_overhead_s": _isolation_overhead(cfg),
     }
 
@@ -238,9 +249,10 @@ def format_table(r: dict[str, Any]) -> str:
     here, isolated = r["isolation_wall_s"]
     lines.append(
         f"FMU isolation: compiled loop at {r['isolation_ratio']:.3f}x its in-process speed "
-        f"(best of {r['isolation_runs'][1]} isolated / {r['isolation_runs'][0]} in-process "
-        f"runs, {isolated:.1f} s / {here:.1f} s of wall); "
-        f"{1e3 * r['isolation_overhead_s']:.0f} ms per isolated run (fork, FMU start, transfer)"
+        f"({r['isolation_cpu_ratio']:.3f}x by CPU time; best of {r['isolation_runs'][1]} "
+        f"isolated / {r['isolation_runs'][0]} in-process runs, {isolated:.1f} s / {here:.1f} s "
+        f"of wall); {1e3 * r['isolation_overhead_s']:.0f} ms per isolated run (fork, FMU "
+        "start, transfer)"
     )
     return "\n".join(lines)
 
