@@ -61,11 +61,6 @@ def temp_root() -> str | None:
     return root if root and os.path.isdir(root) else None
 
 
-def in_worker() -> bool:
-    """True inside an isolated worker (a nested call runs in place)."""
-    return _in_worker
-
-
 def isolation_options(cfg: Any) -> dict[str, Any]:
     """``fmu_timeout`` and ``isolate`` of a RigConfig's [simulation], for call_isolated."""
     return {
