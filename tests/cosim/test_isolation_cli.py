@@ -183,6 +183,21 @@ def test_campaign_records_the_crash_as_that_run_s_error(faulty, tmp_path, fresh_
     assert leftovers(fresh_tmp) == []
 
 
+def test_campaign_check_survives_a_crash_in_instantiate(
+    faulty, tmp_path, fresh_tmp, capsys
+) -> None:
+    rig(faulty, tmp_path, "healthy.fmu", name="base")
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(
+        f'base = "base.toml"\n[[list]]\n"structure.fmu" = "{faulty / "crash_instantiate.fmu"}"\n'
+    )
+    assert main(["campaign", str(sweep), "--out", str(tmp_path / "c"), "--no-progress"]) == 2
+    line = one_line(capsys)
+    assert line.startswith("vco-cosim campaign: error: sweep.toml: ")
+    assert line.endswith("crash_instantiate.fmu (structure) crashed (SIGSEGV) in fmi2Instantiate")
+    assert leftovers(fresh_tmp) == []
+
+
 def test_regress_names_the_crashing_case(faulty, tmp_path, fresh_tmp, capsys) -> None:
     suite = tmp_path / "suite.toml"
     suite.write_text(

@@ -156,8 +156,10 @@ def _check(sweep: Sweep, overrides: dict[str, Any], where: str, build: bool = Fa
             source=sweep.base_path.name,
             base_dir=sweep.base_dir,
         )
-        if build:
-            _dry_build(cfg)
+        if build:  # opens the FMUs: isolated, a crash in fmi2Instantiate is an error here
+            from vco_cosim.cosim.isolation import call_isolated, isolation_options
+
+            call_isolated(_dry_build, cfg, **isolation_options(cfg))
     except VcoCosimError as exc:
         raise ConfigError(f"{sweep.source.name}: {where}: {exc}") from None
 
