@@ -4,7 +4,6 @@ temporary folder left behind (defect 5 of issue 10)."""
 from __future__ import annotations
 
 import json
-import math
 import os
 import signal
 import subprocess
@@ -265,6 +264,6 @@ def test_bench_reports_the_fast_path_with_and_without_isolation(fmus, capsys) ->
     r = json.loads(capsys.readouterr().out)
     assert all(n >= 1 for n in r["isolation_runs"])
     assert all(wall >= 0.05 for wall in r["isolation_wall_s"])
-    assert r["isolated_rtf"] > 0 and math.isfinite(r["isolation_overhead_s"])
+    assert r["isolated_rtf"] > 0 and r["isolation_overhead_s"] > 0
     assert r["isolation_ratio"] == pytest.approx(r["isolated_rtf"] / r["in_process_rtf"])
     assert r["rtf"] >= r["in_process_rtf"]  # the best in-process run of all counts

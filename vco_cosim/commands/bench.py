@@ -12,9 +12,9 @@ compiled loop runs alternately here and in isolated workers until each variant h
 ``--isolation-wall`` seconds (best run counts), which gives ``isolated_rtf`` and
 ``isolation_ratio`` (isolated over in-process speed; ``rtf`` is the best in-process run
 of all), ``isolation_cpu_ratio`` the same by CPU time (steadier on a loaded machine);
-``isolation_overhead_s`` is the extra wall time of one whole isolated
-`run_config` (fork, FMU instantiation in the worker, record transfer, clean-up) over the
-same call in this process.
+``isolation_overhead_s`` is what isolating a run adds: an isolated call that only hands
+back one run's record (fork, transfer, clean-up; the FMUs' instantiation moves to the worker
+and costs the same there).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from vco_cosim.cosim.config import RigConfig
 from vco_cosim.cosim.isolation import call_isolated
 from vco_cosim.cosim.master import simulate
 from vco_cosim.cosim.rig import Rig, build_rig
-from vco_cosim.cosim.runner import design_from_config, run_config
+from vco_cosim.cosim.runner import design_from_config
 from vco_cosim.cosim.signals import disturbance_samples, rng_streams
 
 NAME = "bench"
@@ -149,11 +149,11 @@ def _timed_runs_of(cfg: RigConfig, runs: int) -> list[tuple[float, float]]:
 
 
 def isolation_figures(
-    cfg: RigConfig, rig: Rig, ctrl: Any, first_wall: float, min_wall: float
+    cfg: RigConfig, rig: Rig, ctrl: Any, first: Any, min_wall: float
 ) -> dict[str, Any]:
     """The compiled loop in this process and in isolated workers, alternately, until each
-    has run ``min_wall`` s; plus the end-to-end overhead of one isolated run_config."""
-    per_round = max(1, math.ceil(min_wall / 5.0 / max(first_wall, 1e-6)))
+    has run ``min_wall`` s; plus the overhead of isolating a run (``first``: its result)."""
+    per_round = max(1, math.ceil(min_wall / 5.0 / max(first.wall_time_s, 1e-6)))
     here: list[tuple[float, float]] = []
     isolated: list[tuple[float, float]] = []
     while sum(w for w, _ in here) < min_wall or sum(w for w, _ in isolated) < min_wall:
@@ -168,22 +168,19 @@ def isolation_figures(
         "isolation_cpu_ratio": float(cpu_here / cpu_iso),
         "isolation_runs": [len(here), len(isolated)],
         "isolation_wall_s": [sum(w for w, _ in here), sum(w for w, _ in isolated)],
-        "isolation_overhead_s": _isolation_overhead(cfg),
+        "isolation_overhead_s": _isolation_overhead(first),
     }
 
 
-def _isolation_overhead(cfg: RigConfig, repeat: int = 3) -> float:
-    """Best isolated run_config wall minus best in-process run_config wall [s]."""
-
-    def best(call: Any) -> float:
-        walls = []
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            call()
-            walls.append(time.perf_counter() - t0)
-        return min(walls)
-
-    return best(lambda: call_isolated(run_config, cfg)) - best(lambda: run_config(cfg))
+def _isolation_overhead(result: Any, repeat: int = 5) -> float:
+    """Best wall time [s] of an isolated call that only hands back ``result`` (a run's
+    record): fork, transfer and clean-up, what isolation adds to a run."""
+    walls = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        call_isolated(lambda: result)
+        walls.append(time.perf_counter() - t0)
+    return min(walls)
 
 
 def measure(duration: float, repeat: int = 3, isolation_wall: float = 1.0) -> dict[str, Any]:
@@ -200,7 +197,7 @@ def measure(duration: float, repeat: int = 3, isolation_wall: float = 1.0) -> di
             key=lambda r: r.wall_time_s,
         )
         naive_wall = min(naive_loop(rig, ctrl, duration, cfg.step, cfg.seed) for _ in range(repeat))
-        isolation = isolation_figures(cfg, rig, ctrl, fast.wall_time_s, isolation_wall)
+        isolation = isolation_figures(cfg, rig, ctrl, fast, isolation_wall)
     agree = float(np.max(np.abs(fast.data["acceleration"] - python.data["acceleration"])))
     wall = min(fast.wall_time_s, duration / isolation["in_process_rtf"])  # best of all runs
     rtf = duration / wall
@@ -251,8 +248,8 @@ def format_table(r: dict[str, Any]) -> str:
         f"FMU isolation: compiled loop at {r['isolation_ratio']:.3f}x its in-process speed "
         f"({r['isolation_cpu_ratio']:.3f}x by CPU time; best of {r['isolation_runs'][1]} "
         f"isolated / {r['isolation_runs'][0]} in-process runs, {isolated:.1f} s / {here:.1f} s "
-        f"of wall); {1e3 * r['isolation_overhead_s']:.0f} ms per isolated run (fork, FMU "
-        "start, transfer)"
+        f"of wall); {1e3 * r['isolation_overhead_s']:.0f} ms per isolated run (fork, record "
+        "transfer, clean-up)"
     )
     return "\n".join(lines)
 
