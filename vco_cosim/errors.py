@@ -41,3 +41,15 @@ def _python(value: object) -> object:
     if isinstance(value, list | tuple):
         return type(value)(_python(v) for v in value)
     return value
+
+
+class FmuFaultError(FmuError):
+    """An FMU brought down or stalled the worker process that ran it (the tool survives)."""
+
+
+class FmuCrashError(FmuFaultError):
+    """The worker running the FMUs died (a signal such as SIGSEGV, or an exit) in a call."""
+
+
+class FmuTimeoutError(FmuFaultError):
+    """An FMI call did not return within ``[simulation] fmu_timeout`` seconds."""

@@ -6,12 +6,23 @@ process: the project's master (compiled loop for the linear controller), the mas
 generic Python loop, and a naive loop - fmpy ``FMU2Slave`` ``setReal``/``doStep``/
 ``getReal`` with Python lists and ``controller.step`` every step. The real-time factor is
 simulated time over wall time.
+
+FMU isolation (``vco_cosim.cosim.isolation``, what `run` and the other commands use): the
+compiled loop runs alternately here and in isolated workers until each variant has taken
+``--isolation-wall`` seconds (best run counts), which gives ``isolated_rtf`` and
+``isolation_ratio`` (isolated over in-process speed; ``rtf`` is the best in-process run
+of all), ``isolation_cpu_ratio`` the same by CPU time (steadier on a loaded machine);
+``isolation_overhead_s`` is what isolating a run adds: an isolated call that only hands
+back one run's record (fork, transfer, clean-up; the FMUs' instantiation moves to the worker
+and costs the same there).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -20,6 +31,7 @@ import numpy as np
 
 from vco_cosim.cosim import fastpath
 from vco_cosim.cosim.config import RigConfig
+from vco_cosim.cosim.isolation import call_isolated
 from vco_cosim.cosim.master import simulate
 from vco_cosim.cosim.rig import Rig, build_rig
 from vco_cosim.cosim.runner import design_from_config
@@ -38,6 +50,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=3,
         help="runs per loop; the fastest counts, as with timeit (default 3)",
+    )
+    parser.add_argument(
+        "--isolation-wall",
+        type=float,
+        default=1.0,
+        help="seconds of compiled-loop wall time per variant, in-process and isolated (1)",
     )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
 
@@ -58,6 +76,14 @@ def bench_config(duration: float) -> RigConfig:
 
 def naive_loop(rig: Rig, controller: Any, duration: float, h: float, seed: int) -> float:
     """Wall time of the naive fmpy loop over ``duration`` (fresh instances of rig's FMUs)."""
+
+    with tempfile.TemporaryDirectory(prefix="vco-cosim-naive-") as tmp:
+        return _naive_loop(rig, controller, duration, h, seed, Path(tmp))
+
+
+def _naive_loop(
+    rig: Rig, controller: Any, duration: float, h: float, seed: int, tmp: Path
+) -> float:
     from fmpy import extract
     from fmpy.fmi2 import FMU2Slave
 
@@ -71,7 +97,7 @@ def naive_loop(rig: Rig, controller: Any, duration: float, h: float, seed: int) 
         md = slave.md
         fmu = FMU2Slave(
             guid=md.guid,
-            unzipDirectory=extract(str(slave.path)),
+            unzipDirectory=extract(str(slave.path), str(tmp / slave.name)),
             modelIdentifier=md.coSimulation.modelIdentifier,
             instanceName=f"naive-{slave.name}",
         )
@@ -105,8 +131,61 @@ def naive_loop(rig: Rig, controller: Any, duration: float, h: float, seed: int) 
     return wall
 
 
-def measure(duration: float, repeat: int = 3) -> dict[str, Any]:
-    """Run the three loops (each ``repeat`` times, fastest counts) and return the figures."""
+def _timed_runs(rig: Rig, ctrl: Any, runs: int) -> list[tuple[float, float]]:
+    """(wall, CPU) seconds of ``runs`` compiled-loop runs (CPU time: what other processes
+    on a loaded machine do not inflate)."""
+    out = []
+    for _ in range(runs):
+        cpu = time.thread_time()
+        wall = simulate(rig, ctrl).wall_time_s
+        out.append((wall, time.thread_time() - cpu))
+    return out
+
+
+def _timed_runs_of(cfg: RigConfig, runs: int) -> list[tuple[float, float]]:
+    """:func:`_timed_runs` on a rig of its own (in an isolated worker, through call_isolated)."""
+    with build_rig(cfg) as rig:
+        return _timed_runs(rig, design_from_config(cfg, rig), runs)
+
+
+def isolation_figures(
+    cfg: RigConfig, rig: Rig, ctrl: Any, first: Any, min_wall: float
+) -> dict[str, Any]:
+    """The compiled loop in this process and in isolated workers, alternately, until each
+    has run ``min_wall`` s; plus the overhead of isolating a run (``first``: its result)."""
+    per_round = max(1, math.ceil(min_wall / 5.0 / max(first.wall_time_s, 1e-6)))
+    here: list[tuple[float, float]] = []
+    isolated: list[tuple[float, float]] = []
+    while sum(w for w, _ in here) < min_wall or sum(w for w, _ in isolated) < min_wall:
+        here += _timed_runs(rig, ctrl, per_round)
+        isolated += call_isolated(_timed_runs_of, cfg, per_round)
+    (wall_here, cpu_here), (wall_iso, cpu_iso) = np.min(here, axis=0), np.min(isolated, axis=0)
+    return {
+        "in_process_rtf": cfg.duration / wall_here,
+        "isolated_rtf": cfg.duration / wall_iso,
+        "isolated_steps_per_s": cfg.n_steps / wall_iso,
+        "isolation_ratio": float(wall_here / wall_iso),
+        "isolation_cpu_ratio": float(cpu_here / cpu_iso),
+        "isolation_runs": [len(here), len(isolated)],
+        "isolation_wall_s": [sum(w for w, _ in here), sum(w for w, _ in isolated)],
+        "isolation_overhead_s": _isolation_overhead(first),
+    }
+
+
+def _isolation_overhead(result: Any, repeat: int = 5) -> float:
+    """Best wall time [s] of an isolated call that only hands back ``result`` (a run's
+    record): fork, transfer and clean-up, what isolation adds to a run."""
+    walls = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        call_isolated(lambda: result)
+        walls.append(time.perf_counter() - t0)
+    return min(walls)
+
+
+def measure(duration: float, repeat: int = 3, isolation_wall: float = 1.0) -> dict[str, Any]:
+    """Run the three loops (each ``repeat`` times, fastest counts) and the isolation
+    comparison (``isolation_wall`` s per variant), and return the figures."""
     cfg = bench_config(duration)
     n = cfg.n_steps
     fastpath.load_library()  # compile (once) outside the timed region
@@ -118,8 +197,9 @@ def measure(duration: float, repeat: int = 3) -> dict[str, Any]:
             key=lambda r: r.wall_time_s,
         )
         naive_wall = min(naive_loop(rig, ctrl, duration, cfg.step, cfg.seed) for _ in range(repeat))
+        isolation = isolation_figures(cfg, rig, ctrl, fast, isolation_wall)
     agree = float(np.max(np.abs(fast.data["acceleration"] - python.data["acceleration"])))
-    wall = fast.wall_time_s
+    wall = min(fast.wall_time_s, duration / isolation["in_process_rtf"])  # best of all runs
     rtf = duration / wall
     naive_rtf = duration / naive_wall
     return {
@@ -141,6 +221,7 @@ def measure(duration: float, repeat: int = 3) -> dict[str, Any]:
         "rig": "rco (sdof.fmu) + proof-mass (actuator.fmu), CS",
         "controller": "lqr (LQR-Manual) + Kalman filter",
         "fmus": [str(Path(rig.structure.path).name), str(Path(rig.actuator.path).name)],
+        **isolation,
     }
 
 
@@ -151,6 +232,7 @@ def format_table(r: dict[str, Any]) -> str:
             r["steps_per_s"],
             r["rtf"],
         ),
+        ("master, compiled loop, isolated", r["isolated_steps_per_s"], r["isolated_rtf"]),
         ("master, generic Python loop", r["python_steps_per_s"], r["python_rtf"]),
         ("naive fmpy loop", r["naive_steps_per_s"], r["naive_rtf"]),
     ]
@@ -161,6 +243,14 @@ def format_table(r: dict[str, Any]) -> str:
     ]
     lines += [f"{name:32s} {sps:12.0f} {rtf:8.1f}" for name, sps, rtf in rows]
     lines.append(f"speedup over the naive loop: {r['speedup']:.1f}x")
+    here, isolated = r["isolation_wall_s"]
+    lines.append(
+        f"FMU isolation: compiled loop at {r['isolation_ratio']:.3f}x its in-process speed "
+        f"({r['isolation_cpu_ratio']:.3f}x by CPU time; best of {r['isolation_runs'][1]} "
+        f"isolated / {r['isolation_runs'][0]} in-process runs, {isolated:.1f} s / {here:.1f} s "
+        f"of wall); {1e3 * r['isolation_overhead_s']:.0f} ms per isolated run (fork, record "
+        "transfer, clean-up)"
+    )
     return "\n".join(lines)
 
 
@@ -171,6 +261,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--duration must be > 0, got {args.duration}")
     if args.repeat < 1:
         raise ConfigError(f"--repeat must be >= 1, got {args.repeat}")
-    result = measure(args.duration, args.repeat)
+    if not args.isolation_wall > 0:
+        raise ConfigError(f"--isolation-wall must be > 0, got {args.isolation_wall}")
+    result = measure(args.duration, args.repeat, args.isolation_wall)
     print(json.dumps(result, indent=2) if args.json else format_table(result))
     return 0

@@ -18,6 +18,7 @@ from vco_cosim.analysis.study import frf_study
 from vco_cosim.commands._common import add_overwrite_arguments, config_inputs, overwrite_allowed
 from vco_cosim.commands.frf import format_peaks, write_study
 from vco_cosim.cosim.config import RigConfig
+from vco_cosim.cosim.isolation import call_isolated
 from vco_cosim.outputs import output_folder
 
 NAME = "demo"
@@ -48,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     with output_folder(args.out, NAME, inputs=inputs, overwrite=overwrite_allowed(args)) as tmp:
         print("RCO (Table 4.1) + proof-mass actuator (Table 2.1), LQR-Manual (Q = diag{1,1,1.5,1},")
         print(f"R = 1e-4) with Kalman filter, white noise, {args.duration:g} s at 20 kHz")
-        study = frf_study(cfg, "auto", simulate_too=True)
+        study = call_isolated(frf_study, cfg, "auto", simulate_too=True)
         write_study(study, tmp, "RCO, LQR-Manual")
     print("\nexact sampled-data FRF of the linearised FMUs:")
     print(format_peaks(study.peaks))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import TYPE_CHECKING
 
 from vco_cosim.commands._common import (
     add_config_arguments,
@@ -18,11 +19,14 @@ from vco_cosim.commands._common import (
     load_run_config,
     overwrite_allowed,
 )
-from vco_cosim.cosim.config import RigConfig
+from vco_cosim.cosim.isolation import call_isolated, isolation_options
 from vco_cosim.cosim.rig import build_rig
 from vco_cosim.cosim.runner import design_from_config
 from vco_cosim.errors import DesignError
 from vco_cosim.outputs import json_marker, output_file
+
+if TYPE_CHECKING:
+    from vco_cosim.cosim.config import RigConfig
 
 NAME = "design"
 HELP = "design the configured controller and write controller.json"
@@ -40,7 +44,10 @@ def run(args: argparse.Namespace) -> int:
     with output_file(
         args.out, inputs=inputs, overwrite=overwrite, example="controller.json"
     ) as tmp:
-        doc = _design(cfg)
+        doc = call_isolated(designed, cfg, **isolation_options(cfg))
+        design = doc.setdefault("design", {})
+        design["band_hz"] = list(cfg.band)
+        design["written_by"] = json_marker(NAME)
         tmp.write_text(json.dumps(doc, indent=2) + "\n")
     order = len(doc.get("A", []))
     print(f"{args.config}: {doc['kind']} controller, order {order}, Ts = {doc['sample_time']:g} s")
@@ -48,14 +55,10 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _design(cfg: RigConfig) -> dict:
-    """controller.json content of the configured design, marked as written by `design`."""
+def designed(cfg: RigConfig) -> dict:
+    """controller.json content of ``cfg``'s controller (the rig gives the nominal actuator)."""
     with build_rig(cfg) as rig:
         controller = design_from_config(cfg, rig)
     if not hasattr(controller, "to_dict"):
         raise DesignError(f"controller kind {cfg.controller.get('kind')!r} cannot be exported")
-    doc = controller.to_dict()
-    design = doc.setdefault("design", {})
-    design["band_hz"] = list(cfg.band)
-    design["written_by"] = json_marker(NAME)
-    return doc
+    return controller.to_dict()

@@ -23,6 +23,7 @@ from vco_cosim.commands._common import (
     load_run_config,
     overwrite_allowed,
 )
+from vco_cosim.cosim.isolation import call_isolated, isolation_options
 from vco_cosim.outputs import output_folder
 
 NAME = "frf"
@@ -78,7 +79,9 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_run_config(args)
     inputs = config_inputs(cfg, args.config)
     with output_folder(args.out, NAME, inputs=inputs, overwrite=overwrite_allowed(args)) as tmp:
-        study = frf_study(cfg, args.method, simulate_too=not args.no_estimate)
+        study = call_isolated(
+            frf_study, cfg, args.method, simulate_too=not args.no_estimate, **isolation_options(cfg)
+        )
         write_study(study, tmp, args.config.stem)
     print(
         f"{args.config}: {study.method} FRF, open-loop peaks in {cfg.band[0]:g}-{cfg.band[1]:g} Hz"

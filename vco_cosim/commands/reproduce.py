@@ -15,6 +15,7 @@ from pathlib import Path
 import pandas as pd
 
 from vco_cosim.commands._common import add_overwrite_arguments, overwrite_allowed
+from vco_cosim.cosim.isolation import call_isolated
 from vco_cosim.errors import ConfigError
 from vco_cosim.outputs import output_folder
 from vco_cosim.paths import fmus_dir, modelica_dir
@@ -62,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out or f"out/reproduce/{args.id}")
     safe = {"inputs": [fmus_dir(), modelica_dir()], "overwrite": overwrite_allowed(args)}
     with output_folder(out, NAME, reuse_previous=True, **safe) as tmp:
-        result = run_reproduction(args.id, tmp, {"quick": args.quick})
+        result = call_isolated(run_reproduction, args.id, tmp, {"quick": args.quick})
         table = pd.DataFrame(result.rows)
         table.to_csv(tmp / f"{args.id}.csv", index=False)
     _move_figures(result, tmp, out)

@@ -20,6 +20,7 @@ from vco_cosim.analysis.robustness import DEFAULT_ERRORS_PCT, RobustnessMap, rob
 from vco_cosim.atomic import write_text
 from vco_cosim.commands._common import add_overwrite_arguments, config_inputs, overwrite_allowed
 from vco_cosim.cosim.config import MAX_ACTUATOR_ERROR, load_config
+from vco_cosim.cosim.isolation import call_isolated, isolation_options
 from vco_cosim.errors import ConfigError
 from vco_cosim.outputs import output_folder
 
@@ -122,13 +123,15 @@ def run(args: argparse.Namespace) -> int:
     show = sys.stderr.isatty() if args.progress is None else args.progress
     inputs = [*config_inputs(cfg, args.config), args.controller]
     with output_folder(args.out, NAME, inputs=inputs, overwrite=overwrite_allowed(args)) as tmp:
-        rmap = robustness_map(
+        rmap = call_isolated(
+            robustness_map,
             cfg,
             erk,
             erc,
             controller,
             args.method,
             progress=show,
+            **isolation_options(cfg),
         )
         write_map(rmap, tmp, args.config)
     print(f"{args.out}: {rmap.method} ({'; '.join(rmap.notes)})")

@@ -28,6 +28,7 @@ from vco_cosim.commands._common import (
     load_run_config,
     overwrite_allowed,
 )
+from vco_cosim.cosim.isolation import call_isolated, isolation_options
 from vco_cosim.cosim.master import SimulationResult
 from vco_cosim.cosim.runner import run_config
 from vco_cosim.jsonutil import json_safe
@@ -145,7 +146,9 @@ def run(args: argparse.Namespace) -> int:
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     inputs = [*config_inputs(cfg, args.config), args.controller]
     with output_folder(args.out, NAME, inputs=inputs, overwrite=overwrite_allowed(args)) as tmp:
-        result = run_config(cfg, controller, progress=progress)
+        result = call_isolated(
+            run_config, cfg, controller, progress=progress, **isolation_options(cfg)
+        )
         write_results(result, tmp, args.config, cfg.to_dict(), plots=not args.no_plots)
     out = resolve_target(args.out)
     s = result.summary()

@@ -162,10 +162,13 @@ def run(args: argparse.Namespace) -> int:
     if trials < 1 or args.workers < 1:
         raise ConfigError(f"--trials and --workers must be >= 1, got {trials}, {args.workers}")
     check_select(args.select, args.select_seeds)
+    from vco_cosim.cosim.isolation import call_isolated, isolation_options
+
     inputs = config_inputs(cfg, args.config)
     with output_folder(args.out, NAME, inputs=inputs, overwrite=overwrite_allowed(args),
                        keep_partial=_keep_partial_history) as tmp:  # fmt: skip
-        loss, _ = build_loss(args.config, settings)
+        # the loss linearises the FMUs or opens the rig: isolated like every FMU call
+        loss, _ = call_isolated(build_loss, args.config, settings, **isolation_options(cfg))
         summary, selection = _tune(args, tmp, loss, settings, trials, seed, cfg)
     out = resolve_target(args.out)
     print(json.dumps(summary, indent=2))
@@ -178,13 +181,15 @@ def _tune(
     args: argparse.Namespace, tmp: Path, loss: Any, settings: Any, trials: int, seed: int, cfg
 ) -> tuple[dict[str, Any], str]:
     """Run the trials into ``tmp`` and write the outputs there; (summary, selection line)."""
+    from vco_cosim.cosim.isolation import call_isolated, isolation_options
     from vco_cosim.tuning.rco import tune
 
+    isolation = isolation_options(cfg) if settings.loss == "fmu" else {"isolate": False}
     trial_dir = tmp / TRIALS
     trial_dir.mkdir()
-    result = tune(loss, settings, trials, args.workers, seed, trial_dir,
-                  progress=not args.no_progress, select=args.select,
-                  select_seeds=args.select_seeds)  # fmt: skip
+    result = call_isolated(tune, loss, settings, trials, args.workers, seed, trial_dir,
+                           progress=not args.no_progress, select=args.select,
+                           select_seeds=args.select_seeds, **isolation)  # fmt: skip
     summary = _write_outputs(tmp, result, loss, settings, cfg, seed)
     shutil.rmtree(trial_dir)
     return summary, _selection_line(result.selection)
