@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from vco_cosim.paths import fmus_dir, modelica_dir
+from vco_cosim.paths import fmus_dir, is_installed_copy, modelica_dir
 
 NAME = "build-fmus"
 HELP = (
@@ -21,7 +21,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="TOML",
         help="build manifest (default: modelica/build.toml)",
     )
-    parser.add_argument("--out", default=None, metavar="DIR", help="output folder (default: fmus/)")
+    parser.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="output folder (default: the checkout's fmus/; required for an installed package)",
+    )
     parser.add_argument(
         "--only", nargs="+", default=None, metavar="NAME", help="build only these FMUs"
     )
@@ -36,6 +41,13 @@ def run(args: argparse.Namespace) -> int:
     from vco_cosim.fmu.build import build_all, check_all
 
     toml = args.manifest or str(modelica_dir() / "build.toml")
+    if args.out is None and not args.check and is_installed_copy():
+        print(
+            f"build-fmus: vco-cosim is an installed package: its FMUs ({fmus_dir()}) are not "
+            "rebuilt in place; give --out DIR",
+            file=sys.stderr,
+        )
+        return 2
     out = args.out or str(fmus_dir())
     if args.check:
         problems = check_all(toml, out)
