@@ -56,6 +56,7 @@ from typing import Any
 from lxml import etree
 
 from vco_cosim.errors import ConfigError
+from vco_cosim.paths import user_cache_dir
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -571,13 +572,23 @@ class _Rig:
 
 
 def ssp_cache_dir() -> Path:
-    """Where FMUs of .ssp archives are extracted (``VCO_COSIM_SSP_CACHE`` overrides it)."""
+    """Where FMUs of .ssp archives are extracted (``VCO_COSIM_SSP_CACHE`` overrides it).
+
+    Per user (``~/.cache/vco-cosim/ssp``, or a private folder under the temporary
+    directory): a folder shared by all users would let one user's files stand in for
+    another's FMUs, or block their extraction.
+    """
     env = os.environ.get("VCO_COSIM_SSP_CACHE")
-    return Path(env) if env else Path(tempfile.gettempdir()) / "vco-cosim-ssp"
+    return Path(env) if env else user_cache_dir("ssp")
 
 
 def _extract(src: _Source, ref: str, el: Any) -> Path:
-    """The FMU member ``ref`` of the archive, extracted once per content hash."""
+    """The FMU member ``ref`` of the archive, extracted once per content hash.
+
+    A cached file is used only if its content still has that hash (a truncated or
+    replaced file is written again); each write goes to a temporary name first, so
+    processes extracting the same FMU at once never see half a file.
+    """
     assert src.zip is not None
     name = _member(ref, src.label)
     if name not in src.zip.namelist():
@@ -585,13 +596,24 @@ def _extract(src: _Source, ref: str, el: Any) -> Path:
             f"component {el.get('name')!r}: source {ref!r} is not in {src.path.name}", el.sourceline
         )
     data = src.zip.read(name)
-    digest = hashlib.sha256(data).hexdigest()[:20]
-    target = ssp_cache_dir() / digest / PurePosixPath(name).name
-    if target.is_file():
+    digest = hashlib.sha256(data).hexdigest()
+    target = ssp_cache_dir() / digest[:20] / PurePosixPath(name).name
+    if _has_content(target, digest):
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".part")
-    with os.fdopen(fd, "wb") as f:
-        f.write(data)
-    os.replace(tmp, target)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".part")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
     return target
+
+
+def _has_content(path: Path, digest: str) -> bool:
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest() == digest
+    except OSError:
+        return False
