@@ -73,3 +73,14 @@ def test_private_temp_folder_made_by_someone_else_is_refused(tmp_path, monkeypat
         target.chmod(0o777)
     with pytest.raises(OSError, match="not a private folder"):
         paths.private_temp_dir()
+
+
+def _no_home(cls: type) -> Path:
+    raise RuntimeError("Could not determine home directory.")
+
+
+def test_no_home_at_all_still_gets_a_cache(tmp_path, monkeypatch) -> None:
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    monkeypatch.setattr(paths.Path, "home", classmethod(_no_home))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    assert paths.user_cache_dir("kernels") == tmp_path / f"vco-cosim-{os.getuid()}" / "kernels"

@@ -59,13 +59,13 @@ def user_cache_dir(name: str) -> Path:
     that cannot be written (read-only or missing home), ``<tmp>/vco-cosim-<uid>/<name>``,
     a folder private to the user. OSError if neither can be had.
     """
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    folder = Path(base) / "vco-cosim" / name
     try:
+        base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+        folder = Path(base) / "vco-cosim" / name
         folder.mkdir(parents=True, exist_ok=True)
         if os.access(folder, os.W_OK | os.X_OK):
             return folder
-    except OSError:
+    except (OSError, RuntimeError):  # RuntimeError: no home folder at all
         pass
     folder = private_temp_dir() / name
     folder.mkdir(mode=0o700, exist_ok=True)
