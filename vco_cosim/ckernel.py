@@ -21,6 +21,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 from vco_cosim.paths import user_cache_dir
@@ -101,7 +102,7 @@ def load_kernel(source: Path, stem: str, optimisation: str = "-O2") -> ctypes.CD
     lib = _load_checked(target, ident)
     if lib is not None:
         return lib
-    staged = target.with_name(f".{target.stem}.{os.getpid()}.so")
+    staged = target.with_name(f".{target.stem}.{os.getpid()}.{threading.get_ident()}.so")
     compile_shared(source, staged, optimisation, ident)
     try:
         lib = _load_checked(staged, ident)  # load the fresh build under its own name:
