@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from vco_cosim.commands._common import add_overwrite_arguments, overwrite_allowed
-from vco_cosim.paths import fmus_dir, modelica_dir
+from vco_cosim.paths import fmus_dir, is_installed_copy, modelica_dir
 
 NAME = "build-fmus"
 HELP = (
@@ -23,7 +23,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="TOML",
         help="build manifest (default: modelica/build.toml)",
     )
-    parser.add_argument("--out", default=None, metavar="DIR", help="output folder (default: fmus/)")
+    parser.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="output folder (default: the checkout's fmus/; required for an installed package)",
+    )
     parser.add_argument(
         "--only", nargs="+", default=None, metavar="NAME", help="build only these FMUs"
     )
@@ -39,6 +44,13 @@ def run(args: argparse.Namespace) -> int:
     from vco_cosim.fmu.build import build_all, check_all
 
     toml = args.manifest or str(modelica_dir() / "build.toml")
+    if args.out is None and not args.check and is_installed_copy():
+        from vco_cosim.errors import ConfigError
+
+        raise ConfigError(
+            f"vco-cosim is an installed package: its FMUs ({fmus_dir()}) are not rebuilt in "
+            "place; give --out DIR"
+        )
     out = args.out or str(fmus_dir())
     if args.check:
         problems = check_all(toml, out)
