@@ -193,7 +193,9 @@ def test_dask_cluster_gives_the_local_rows(grid_sweep: Path, tmp_path: Path) -> 
     with distributed.LocalCluster(
         n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
     ) as cluster:
-        stats = run_campaign(sweep, tmp_path / "dask", scheduler=cluster.scheduler_address)
+        # a generous limit: this test is about equal rows, not about the time limit
+        address = cluster.scheduler_address
+        stats = run_campaign(sweep, tmp_path / "dask", scheduler=address, scheduler_timeout=120)
     assert stats.executed == 6 and stats.failed == 0
     local = pd.read_csv(tmp_path / "local" / "results.csv").drop(columns=list(TIMING_COLUMNS))
     dask = pd.read_csv(tmp_path / "dask" / "results.csv").drop(columns=list(TIMING_COLUMNS))

@@ -252,6 +252,7 @@ def run_campaign(
     *,
     workers: int | None = None,
     scheduler: str | None = None,
+    scheduler_timeout: float = SCHEDULER_TIMEOUT_S,
     limit: int | None = None,
     retry_failed: bool = False,
     progress: bool = False,
@@ -260,10 +261,11 @@ def run_campaign(
     """Run the missing runs of ``sweep`` into ``out`` and rebuild results.csv.
 
     ``limit`` caps the runs executed by this call (a partial campaign); ``workers`` the
-    local processes (default: CPU count); ``scheduler`` runs on a Dask cluster instead.
+    local processes (default: CPU count); ``scheduler`` runs on a Dask cluster instead,
+    reached within ``scheduler_timeout`` s.
     """
     out = Path(out)
-    client = connect(scheduler) if scheduler else None
+    client = connect(scheduler, scheduler_timeout) if scheduler else None
     try:
         return _run(sweep, out, workers, client, limit, retry_failed, progress, on_row)
     finally:

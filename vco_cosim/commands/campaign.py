@@ -31,8 +31,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--scheduler",
         default=None,
         metavar="ADDRESS",
-        help=f"Dask scheduler, e.g. tcp://h:8786 (an error within {SCHEDULER_TIMEOUT_S:g} s "
-        "when none answers there)",
+        help="Dask scheduler, e.g. tcp://h:8786 (an error within --scheduler-timeout s when "
+        "none answers there)",
+    )
+    parser.add_argument(
+        "--scheduler-timeout",
+        type=float,
+        default=SCHEDULER_TIMEOUT_S,
+        metavar="S",
+        help=f"seconds to reach the scheduler, whatever listens there (default "
+        f"{SCHEDULER_TIMEOUT_S:g})",
     )
     parser.add_argument(
         "--workers", type=int, default=None, help="local worker processes (default: CPUs)"
@@ -55,6 +63,10 @@ def run(args: argparse.Namespace) -> int:
         from vco_cosim.errors import ConfigError
 
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    if not args.scheduler_timeout > 0:
+        from vco_cosim.errors import ConfigError
+
+        raise ConfigError(f"--scheduler-timeout must be > 0 s, got {args.scheduler_timeout:g}")
     show = sys.stderr.isatty() if args.progress is None else args.progress
     inputs = [sweep.source, sweep.base_path]
     out = prepare_folder_in_place(args.out, NAME, inputs=inputs, overwrite=overwrite_allowed(args))
@@ -64,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
             args.out,
             workers=args.workers,
             scheduler=args.scheduler,
+            scheduler_timeout=args.scheduler_timeout,
             limit=args.limit,
             retry_failed=args.retry_failed,
             progress=show,
