@@ -158,7 +158,11 @@ def run_chunk(
     flags: int,
     rec: CRecord,
 ) -> tuple[int, int, int, int]:
-    """Run steps k_begin .. k_end-1: (status, k_stop, failed call, FMI status)."""
+    """Run steps k_begin .. k_end-1: (status, k_stop, failed call, FMI status).
+
+    ``dist`` (d_k_begin .. d_k_end), ``noise`` and the record ``rec`` hold this chunk only:
+    row 0 is step k_begin.
+    """
     k_stop, call, status = c_long(0), c_int(0), c_int(0)
     act = ctypes.byref(actuator) if actuator is not None else None
     result = lib.vco_run(

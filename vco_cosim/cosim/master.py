@@ -32,23 +32,44 @@ import numpy as np
 import pandas as pd
 
 from vco_cosim.cosim import fastpath
+from vco_cosim.cosim.record import (
+    COLUMNS,
+    Growth,
+    MemorySink,
+    RecordSink,
+    RecordStats,
+    sustained_growth,
+)
 from vco_cosim.cosim.rig import Rig
 from vco_cosim.cosim.signals import (
     RECORD_SIGNALS,
+    ArrayDisturbance,
     DisturbanceSpec,
-    disturbance_samples,
+    DisturbanceStream,
+    NoiseStream,
     rng_streams,
-    sensor_noise,
 )
 from vco_cosim.errors import ConfigError, SimulationError
 from vco_cosim.metrics import performance_index
 
-COLUMNS = ("time", *RECORD_SIGNALS)
+__all__ = ["COLUMNS", "NullController", "SimulationResult", "performance_index", "simulate"]
+
 L_INTERVAL = 1000
-CHUNK = 4000
+CHUNK = 4000  # a multiple of L_INTERVAL: the index L of a chunked record is bit-identical
 #: coupling flags (Rig.coupling_flags): interpolate the disturbance, predict the actuator
 #: force's slope over the step, give the actuator the host motion's slopes
 INTERP_D, PREDICT_F, HOST_SLOPES = 1, 2, 4
+#: the recorded signals whose growth before an FMU error makes it a divergence
+GROWTH_SIGNALS = ("acceleration", "acceleration_true", "displacement", "velocity", "control",
+                  "force")  # fmt: skip
+SIGNAL_NAMES = {
+    "acceleration": "measured acceleration",
+    "acceleration_true": "acceleration",
+    "displacement": "displacement",
+    "velocity": "velocity",
+    "control": "control (coil command)",
+    "force": "actuator force",
+}
 
 
 class NullController:
@@ -71,24 +92,12 @@ class NullController:
         return 0.0
 
 
-def _finite_prefix(a: np.ndarray) -> np.ndarray:
-    """The samples before the first NaN/inf (a diverged run's record ends in them)."""
-    bad = np.flatnonzero(~np.isfinite(a))
-    return a if bad.size == 0 else a[: bad[0]]
-
-
-def _rms(a: np.ndarray) -> float:
-    """RMS over the finite samples (a diverged run's last row has no control force)."""
-    a = np.asarray(a, dtype=float)
-    a = a[np.isfinite(a)]
-    return float(np.sqrt(np.mean(a * a))) if a.size else float("nan")
-
-
 @dataclass
 class SimulationResult:
-    """The record of one run and how it ended."""
+    """How one run ended, its summary figures, and its record (``data``: a DataFrame, or
+    None when the record went to a sink given to :func:`simulate`)."""
 
-    data: pd.DataFrame
+    data: pd.DataFrame | None
     stable: bool
     steps: int
     wall_time_s: float
@@ -99,6 +108,7 @@ class SimulationResult:
     #: further records written as ``<name>.csv`` next to the time series (e.g. the θ
     #: history of an adaptive controller)
     tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+    stats: RecordStats | None = None
 
     @property
     def simulated_time_s(self) -> float:
@@ -106,14 +116,14 @@ class SimulationResult:
 
     def summary(self) -> dict[str, Any]:
         """Figures of the run: RMS values, index L per 1000 samples, stability, timing."""
-        y = self.data["acceleration"].to_numpy()
+        stats = self.stats if self.stats is not None else _stats_of(self.data, self.step)
         wall = self.wall_time_s
         return {
-            "rms_acceleration": _rms(y),
-            "rms_acceleration_true": _rms(self.data["acceleration_true"].to_numpy()),
-            "rms_control": _rms(self.data["control"].to_numpy()),
-            "rms_disturbance": _rms(self.data["disturbance"].to_numpy()),
-            "L": performance_index(_finite_prefix(y), 1.0 / self.step, L_INTERVAL).tolist(),
+            "rms_acceleration": stats.rms("acceleration"),
+            "rms_acceleration_true": stats.rms("acceleration_true"),
+            "rms_control": stats.rms("control"),
+            "rms_disturbance": stats.rms("disturbance"),
+            "L": stats.index_L().tolist(),
             "L_interval_samples": L_INTERVAL,
             "stable": self.stable,
             "steps": self.steps,
@@ -125,6 +135,15 @@ class SimulationResult:
             "message": self.message,
             **self.extra,
         }
+
+
+def _stats_of(data: pd.DataFrame | None, step: float) -> RecordStats:
+    """Figures of a record given as a table (a result built by hand)."""
+    if data is None:
+        raise ValueError("a result without data needs its stats")
+    stats = RecordStats(len(data), step, L_INTERVAL)
+    stats.add(0, len(data), {c: data[c].to_numpy(dtype=float) for c in COLUMNS})
+    return stats
 
 
 class _Diverged(Exception):
@@ -139,24 +158,26 @@ class _Run:
     controller: Any
     n: int
     h: float
-    dist: np.ndarray
-    noise: np.ndarray
+    dist: Any  # window(k0, k1) -> d_k0 .. d_k1
+    noise: NoiseStream
     bound: float
     flags: int
-    rec: dict[str, np.ndarray]
+    buf: dict[str, np.ndarray]  # one chunk of the record, reused
+    sink: RecordSink
+    stats: RecordStats
     progress: Callable[[int], None]
     k_stop: int = 0
     diverged: bool = False
+    cause: str = ""  # what diverged (for the message)
+    last: dict[str, float] = field(default_factory=dict)  # the last row kept
 
 
-def _disturbance(
-    rig: Rig, disturbance: Any, n: int, h: float, rng: np.random.Generator
-) -> np.ndarray:
-    """d_0 .. d_n from the rig's spec, a given spec, or given samples."""
+def _disturbance(rig: Rig, disturbance: Any, n: int, h: float, rng: np.random.Generator) -> Any:
+    """d_0 .. d_n (as a stream) from the rig's spec, a given spec, or given samples."""
     if disturbance is None:
         disturbance = rig.disturbance
     if isinstance(disturbance, DisturbanceSpec):
-        return disturbance_samples(disturbance, n, h, rng, rig.band)
+        return DisturbanceStream(disturbance, n, h, rng, rig.band)
     d = np.asarray(disturbance, dtype=float).ravel()
     if d.size == n:
         d = np.append(d, d[-1])
@@ -166,7 +187,7 @@ def _disturbance(
         raise ConfigError(
             f"disturbance: sample {int(np.flatnonzero(~np.isfinite(d))[0])} is not finite"
         )
-    return d
+    return ArrayDisturbance(d)
 
 
 def _check_sample_time(controller: Any, h: float) -> None:
@@ -182,6 +203,16 @@ def _linear(controller: Any) -> fastpath.LinearState | None:
         return None
 
 
+def steps_of(duration: float, h: float) -> int:
+    """The number of steps of ``duration`` at step ``h`` (ConfigError unless whole)."""
+    if h <= 0 or duration <= 0:
+        raise ConfigError(f"step ({h}) and duration ({duration}) must be > 0")
+    n = int(round(duration / h))
+    if n < 1 or abs(n * h - duration) > 1e-6 * duration:
+        raise ConfigError(f"step {h} s does not divide duration {duration} s")
+    return n
+
+
 def simulate(
     rig: Rig,
     controller: Any | None,
@@ -194,6 +225,7 @@ def simulate(
     divergence_bound: float | None = None,
     fast_path: bool | None = None,
     progress: bool = False,
+    sink: RecordSink | None = None,
 ) -> SimulationResult:
     """Run ``rig`` with ``controller`` (None: passive) for ``duration`` s at step ``step``.
 
@@ -203,22 +235,29 @@ def simulate(
     loop for linear controllers (A, B, C, D attributes, zero state after ``reset()``) and
     FMI CS slaves; it runs the controller's matrices in C, so the Python controller object's
     own state is not advanced by such a run. ``progress`` shows a tqdm bar on stderr.
+
+    The record goes chunk by chunk to ``sink`` (``append(k0, k1, arrays)``, then
+    ``close()``; ``abort()`` too, if it has one, when an exception ends the run); by
+    default it is kept in memory as ``result.data``. The summary figures are accumulated
+    on the way either way (``result.stats``), so memory does not grow with the duration.
+
+    Stability (``result.stable``): the run stops, keeping its record, when |a| passes the
+    divergence bound, when x, v, a, the command u or the actuator force turns NaN/inf, or
+    when an FMU call fails after a signal grew (:func:`~vco_cosim.cosim.record.
+    sustained_growth`; without such growth an FMU failure is a SimulationError). A run that
+    completes is unstable too if its index L (3.57) shows sustained growth at the end.
     """
     h = float(rig.step if step is None else step)
     duration = float(rig.duration if duration is None else duration)
-    if h <= 0 or duration <= 0:
-        raise ConfigError(f"step ({h}) and duration ({duration}) must be > 0")
-    n = int(round(duration / h))
-    if n < 1 or abs(n * h - duration) > 1e-6 * duration:
-        raise ConfigError(f"step {h} s does not divide duration {duration} s")
+    n = steps_of(duration, h)
     controller = NullController(h) if controller is None else controller
     _check_sample_time(controller, h)
     d_rng, s_rng = rng_streams(rig.seed if seed is None else seed)
     dist = _disturbance(rig, disturbance, n, h, d_rng)
-    noise = sensor_noise(rig.sensor_noise_std if noise_std is None else noise_std, n, s_rng)
+    noise = NoiseStream(rig.sensor_noise_std if noise_std is None else noise_std, s_rng)
     bound = float(rig.divergence_bound if divergence_bound is None else divergence_bound)
     use_fast = rig.fast_path if fast_path is None else fast_path
-    rec = {name: np.full(n, np.nan) for name in COLUMNS[1:]}
+    memory = MemorySink(n) if sink is None else None
     bar = _progress_bar(n, progress)
     run = _Run(
         rig,
@@ -229,7 +268,9 @@ def simulate(
         noise,
         bound,
         rig.coupling_flags(),
-        rec,
+        {name: np.full(min(CHUNK, n), np.nan) for name in RECORD_SIGNALS},
+        memory if memory is not None else sink,
+        RecordStats(n, h, L_INTERVAL),
         bar.update if bar is not None else (lambda _k: None),
     )
     t0 = time.perf_counter()
@@ -239,11 +280,15 @@ def simulate(
         used_fast = _run_fast(run) if use_fast else False
         if not used_fast:
             _run_python(run)
+        run.sink.close()
+    except BaseException:
+        getattr(run.sink, "abort", run.sink.close)()
+        raise
     finally:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - t0
-    return _result(run, wall, used_fast)
+    return _result(run, wall, used_fast, memory)
 
 
 def _progress_bar(n: int, enabled: bool) -> Any:
@@ -256,30 +301,109 @@ def _progress_bar(n: int, enabled: bool) -> Any:
     )
 
 
-def _result(run: _Run, wall: float, used_fast: bool) -> SimulationResult:
-    rows = run.k_stop + 1 if run.diverged else run.n
-    data = {"time": np.arange(rows) * run.h}
-    data.update({k: v[:rows] for k, v in run.rec.items()})
-    frame = pd.DataFrame(data, columns=list(COLUMNS))
-    if run.diverged:
-        t = run.k_stop * run.h
-        a = run.rec["acceleration_true"][run.k_stop]
-        x, v = run.rec["displacement"][run.k_stop], run.rec["velocity"][run.k_stop]
-        if np.isfinite([a, x, v]).all():
-            what = f"|a| = {abs(a):.3g} m/s^2 passed the divergence bound {run.bound:.3g} m/s^2"
-        else:
-            what = "the response turned NaN/inf"
-        msg = f"unstable: {what} at t = {t:.6g} s; run stopped, {rows} samples kept"
-    else:
+# --- chunks, divergence and growth ----------------------------------------------------------
+
+
+def _run_chunks(run: _Run, chunk: Callable[[int, int, np.ndarray, np.ndarray], None]) -> None:
+    """Steps 0 .. n-1 in chunks of CHUNK: signals generated per chunk, the record handed on."""
+    for k0 in range(0, run.n, CHUNK):
+        k1 = min(k0 + CHUNK, run.n)
+        d, noise = run.dist.window(k0, k1), run.noise.chunk(k0, k1)
+        for column in run.buf.values():
+            column.fill(np.nan)  # what a stopped step leaves unset stays NaN
+        try:
+            chunk(k0, k1, d, noise)
+        except _Diverged:
+            _emit(run, k0, run.k_stop + 1)
+            run.diverged = True
+            return
+        except SimulationError as exc:
+            _emit(run, k0, run.k_stop + 1)
+            if not _fmu_error_after_growth(run, exc):
+                raise
+            return
+        _emit(run, k0, k1)
+        run.progress(k1 - k0)
+    run.k_stop = run.n
+    _check_growth(run)
+
+
+def _emit(run: _Run, k0: int, k1: int) -> None:
+    """Rows k0 .. k1-1 of the chunk buffers to the sink and the figures."""
+    rows = k1 - k0
+    arrays = {"time": np.arange(k0, k1) * run.h}
+    arrays.update({c: v[:rows] for c, v in run.buf.items()})
+    run.sink.append(k0, k1, arrays)
+    run.stats.add(k0, k1, arrays)
+    if rows:
+        run.last = {c: float(v[-1]) for c, v in arrays.items()}
+
+
+def _growth(run: _Run, column: str, partial: bool) -> Growth | None:
+    stats = run.stats
+    return sustained_growth(stats.energies(column, partial), stats.energies("disturbance", partial))
+
+
+def _growth_text(run: _Run, column: str, g: Growth) -> str:
+    t0 = g.first * L_INTERVAL * run.h
+    return (
+        f"the {SIGNAL_NAMES[column]} grew {g.factor:.3g}x over the last {g.intervals} "
+        f"interval(s) of {L_INTERVAL} samples (from t = {t0:.6g} s) while the disturbance "
+        "did not"
+    )
+
+
+def _fmu_error_after_growth(run: _Run, exc: SimulationError) -> bool:
+    """An FMU failure that follows growth of a signal is the loop diverging (kept)."""
+    for column in GROWTH_SIGNALS:
+        g = _growth(run, column, partial=True)
+        if g is not None:
+            run.diverged = True
+            run.cause = f"{exc} after {_growth_text(run, column, g)}"
+            return True
+    return False
+
+
+def _check_growth(run: _Run) -> None:
+    """A completed run whose L (3.57) grows at its end is unstable (record kept whole)."""
+    g = _growth(run, "acceleration", partial=False)
+    if g is not None:
+        run.diverged = True
+        run.cause = f"sustained growth of L (3.57): {_growth_text(run, 'acceleration', g)}"
+
+
+def _divergence_cause(run: _Run) -> str:
+    """Which signal of the last row stopped the run."""
+    row = run.last
+    a = row.get("acceleration_true", math.nan)
+    for column in ("displacement", "velocity", "acceleration_true", "control"):
+        if not math.isfinite(row.get(column, math.nan)):
+            return f"the {SIGNAL_NAMES[column]} turned NaN/inf"
+        if column == "acceleration_true" and not abs(a) <= run.bound:
+            return f"|a| = {abs(a):.3g} m/s^2 passed the divergence bound {run.bound:.3g} m/s^2"
+    return f"the {SIGNAL_NAMES['force']} turned NaN/inf"
+
+
+def _result(run: _Run, wall: float, used_fast: bool, memory: MemorySink | None) -> SimulationResult:
+    completed = run.k_stop == run.n
+    rows = run.n if completed else run.k_stop + 1
+    if not run.diverged:
         msg = f"completed {run.n} steps of {run.h:g} s"
+    elif completed:
+        msg = f"unstable: {run.cause}; the run completed, {rows} samples kept"
+    else:
+        what = run.cause or _divergence_cause(run)
+        t = run.k_stop * run.h
+        msg = f"unstable: {what} at t = {t:.6g} s; run stopped, {rows} samples kept"
     return SimulationResult(
-        data=frame,
+        data=memory.frame() if memory is not None else None,
         stable=not run.diverged,
         steps=run.k_stop,
         wall_time_s=wall,
         message=msg,
         step=run.h,
         fast_path=used_fast,
+        stats=run.stats,
     )
 
 
@@ -314,25 +438,20 @@ def _python_setters(run: _Run) -> dict[str, Any]:
 def _run_python(run: _Run) -> None:
     """The generic loop: any controller, any slave (FMI CS, ME, or a test fake)."""
     io = _python_setters(run)
-    for k0 in range(0, run.n, CHUNK):
-        k1 = min(k0 + CHUNK, run.n)
-        try:
-            _python_chunk(run, k0, k1, io)
-        except _Diverged:
-            run.diverged = True
-            return
-        run.progress(k1 - k0)
-    run.k_stop = run.n
+    _run_chunks(run, lambda k0, k1, d, noise: _python_chunk(run, k0, k1, d, noise, io))
 
 
-def _python_chunk(run: _Run, k0: int, k1: int, io: dict[str, Any]) -> None:
-    """Steps k0 .. k1-1 in the documented order (see the module docstring)."""
-    h, dist, noise, bound = run.h, run.dist, run.noise, run.bound
-    rec = run.rec
+def _python_chunk(
+    run: _Run, k0: int, k1: int, dist: np.ndarray, noise: np.ndarray, io: dict[str, Any]
+) -> None:
+    """Steps k0 .. k1-1 in the documented order (see the module docstring); ``dist`` and
+    ``noise`` and the record buffers are indexed from k0."""
+    h, bound = run.h, run.bound
+    buf = run.buf
     r_d, r_u, r_y, r_a = (
-        rec[c] for c in ("disturbance", "control", "acceleration", "acceleration_true")
+        buf[c] for c in ("disturbance", "control", "acceleration", "acceleration_true")
     )
-    r_x, r_v, r_f = rec["displacement"], rec["velocity"], rec["force"]
+    r_x, r_v, r_f = buf["displacement"], buf["velocity"], buf["force"]
     get_s, set_s, slope_s = io["get_s"], io["set_s"], io["slope_s"]
     set_a, get_a, slope_a = io["set_a"], io["get_a"], io["slope_a"]
     interp_d, predict = bool(run.flags & INTERP_D), bool(run.flags & PREDICT_F)
@@ -340,34 +459,43 @@ def _python_chunk(run: _Run, k0: int, k1: int, io: dict[str, Any]) -> None:
     s_step = run.rig.structure.do_step
     a_step = run.rig.actuator.do_step if run.rig.actuator is not None else None
     isfinite, nan = math.isfinite, math.nan
-    for k in range(k0, k1):
-        out = get_s()
-        x, v, a = out[0], out[1], out[2]
-        y = a + noise[k]
-        d = dist[k]
-        r_d[k], r_y[k], r_a[k], r_x[k], r_v[k] = d, y, a, x, v
-        if not abs(a) <= bound or not isfinite(x + v):
-            run.k_stop = k
-            raise _Diverged
-        u = float(ctrl_step(y))
-        t = k * h
-        f_slope = 0.0
-        if a_step is not None:
-            set_a(u, x, v)
-            if slope_a is not None:
-                slope_a(v, a)
-            force = get_a()[0]
-            a_step(t, h)
-            if predict:
-                f_slope = (get_a()[0] - force) / h
-            set_s(force, d)
-        else:
-            force = nan
-            set_s(u, d)
-        r_u[k], r_f[k] = u, force
-        if slope_s is not None:
-            slope_s(f_slope, (dist[k + 1] - d) / h if interp_d else 0.0)
-        s_step(t, h)
+    j = 0
+    try:
+        for j in range(k1 - k0):
+            out = get_s()
+            x, v, a = out[0], out[1], out[2]
+            y = a + noise[j]
+            d = dist[j]
+            r_d[j], r_y[j], r_a[j], r_x[j], r_v[j] = d, y, a, x, v
+            if not abs(a) <= bound or not isfinite(x) or not isfinite(v):
+                raise _Diverged
+            u = float(ctrl_step(y))
+            r_u[j] = u
+            if not isfinite(u):
+                raise _Diverged
+            t = (k0 + j) * h
+            f_slope = 0.0
+            if a_step is not None:
+                set_a(u, x, v)
+                if slope_a is not None:
+                    slope_a(v, a)
+                force = get_a()[0]
+                r_f[j] = force
+                if not isfinite(force):
+                    raise _Diverged
+                a_step(t, h)
+                if predict:
+                    f_slope = (get_a()[0] - force) / h
+                set_s(force, d)
+            else:
+                r_f[j] = nan
+                set_s(u, d)
+            if slope_s is not None:
+                slope_s(f_slope, (dist[j + 1] - d) / h if interp_d else 0.0)
+            s_step(t, h)
+    except (_Diverged, SimulationError):
+        run.k_stop = k0 + j
+        raise
 
 
 # --- the compiled loop -------------------------------------------------------------------
@@ -395,29 +523,30 @@ def _run_fast(run: _Run) -> bool:
             [ap.vr("force_output")],
             [ap.vr("command_input"), ap.vr("host_displacement"), ap.vr("host_velocity")],
         )
-    rec = fastpath.record_struct(run.rec)
-    for k0 in range(0, run.n, CHUNK):
-        k1 = min(k0 + CHUNK, run.n)
+    rec = fastpath.record_struct(run.buf)
+
+    def chunk(k0: int, k1: int, dist: np.ndarray, noise: np.ndarray) -> None:
         status, k_stop, call, fmi_status = fastpath.run_chunk(
-            lib, s_c, a_c, lin, run.dist, run.noise, run.h, k0, k1, run.bound, run.flags, rec
+            lib, s_c, a_c, lin, dist, noise, run.h, k0, k1, run.bound, run.flags, rec
         )
         if status == fastpath.DIVERGED:
-            run.k_stop, run.diverged = k_stop, True
-            return True
+            run.k_stop = k_stop
+            raise _Diverged
         if status == fastpath.FMI_ERROR:
-            _raise_fmi(rig, call, fmi_status, k_stop * run.h, run.h)
-        run.progress(k1 - k0)
-    run.k_stop = run.n
+            run.k_stop = k_stop
+            raise _fmi_error(rig, call, fmi_status, k_stop * run.h, run.h)
+
+    _run_chunks(run, chunk)
     return True
 
 
-def _raise_fmi(rig: Rig, call: int, status: int, t: float, h: float) -> None:
+def _fmi_error(rig: Rig, call: int, status: int, t: float, h: float) -> SimulationError:
     who, fn = fastpath.CALLS.get(call, ("structure", "an FMI call"))
     slave = rig.structure if who == "structure" else rig.actuator
     labels = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
     label = labels[status] if 0 <= status < len(labels) else str(status)
     detail = slave.last_message() if hasattr(slave, "last_message") else ""
     where = f"(t={t:.6g} s, h={h:.6g} s)" if fn == "fmi2DoStep" else f"at t={t:.6g} s"
-    raise SimulationError(
+    return SimulationError(
         f"{slave.source} ({slave.name}): {fn}{where} returned fmi2{label}{detail}"
     )

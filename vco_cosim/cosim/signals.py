@@ -1,7 +1,9 @@
 """Disturbance and sensor-noise signals, sampled on the communication grid.
 
-A disturbance is generated once, before the run, as the samples d_0 .. d_N at t_k = k h
-(N + 1 values for N steps, so that the slope over the last step is known). Random
+A disturbance is the samples d_0 .. d_N at t_k = k h (N + 1 values for N steps, so that
+the slope over the last step is known), generated chunk by chunk as the run goes
+(:class:`DisturbanceStream`; memory independent of the duration) or at once
+(:func:`disturbance_samples`), with the same samples either way. Random
 signals draw from generators derived from ``simulation.seed`` with ``numpy``'s
 ``SeedSequence``: the disturbance and the sensor noise have independent streams, and a
 run is reproducible from the seed alone.
@@ -67,19 +69,90 @@ def disturbance_samples(
     band: tuple[float, float] = (50.0, 1000.0),
 ) -> np.ndarray:
     """The disturbance at t_k = k h, k = 0 .. n_steps (``n_steps + 1`` samples)."""
-    t = np.arange(n_steps + 1) * h
-    kind = spec.kind
-    if kind == "none":
-        return np.zeros_like(t)
-    if kind == "white-noise":
-        return spec.mean + math.sqrt(spec.variance) * rng.standard_normal(t.size)
-    if kind == "sine":
-        return spec.amplitude * np.sin(2.0 * np.pi * spec.frequency * t + spec.phase)
-    if kind == "sweep":
-        return _sweep(spec, t, n_steps * h, band)
-    if kind == "csv":
-        return spec.scale * csv_samples(spec, t)
-    raise ConfigError(f"[disturbance] kind: unknown kind {kind!r}")
+    return DisturbanceStream(spec, n_steps, h, rng, band).window(0, n_steps)
+
+
+class DisturbanceStream:
+    """The disturbance d_k, k = 0 .. n_steps, generated window by window.
+
+    ``window(k0, k1)`` gives d_k0 .. d_k1 (``k1 - k0 + 1`` samples: a chunk of steps k0 ..
+    k1 - 1 needs d_k1 for the slope over its last step). Windows are asked for in order,
+    each starting where the previous one ended. The samples are those of one-shot
+    generation, bit for bit: every kind is an elementwise function of k, except white
+    noise, whose generator is drawn in order (one draw of n values equals n draws of one).
+    A CSV file is read and checked once, here, before the run.
+    """
+
+    def __init__(
+        self,
+        spec: DisturbanceSpec,
+        n_steps: int,
+        h: float,
+        rng: np.random.Generator,
+        band: tuple[float, float] = (50.0, 1000.0),
+    ) -> None:
+        if spec.kind not in DISTURBANCE_KINDS:
+            raise ConfigError(f"[disturbance] kind: unknown kind {spec.kind!r}")
+        self.spec, self.n_steps, self.h, self.rng, self.band = spec, n_steps, h, rng, band
+        self._drawn = 0  # white noise: samples drawn so far
+        self._last = np.empty(0)  # white noise: the last sample drawn
+        self._csv: tuple[np.ndarray | None, np.ndarray] | None = None
+        if spec.kind == "csv":
+            self._csv = _checked_csv(spec, n_steps, h)
+
+    def window(self, k0: int, k1: int) -> np.ndarray:
+        """d_k0 .. d_k1 (inclusive)."""
+        if not 0 <= k0 <= k1 <= self.n_steps:
+            raise ValueError(f"window {k0}..{k1} outside 0..{self.n_steps}")
+        spec = self.spec
+        if spec.kind == "white-noise":
+            return self._white(k0, k1)
+        if spec.kind == "none":
+            return np.zeros(k1 - k0 + 1)
+        t = np.arange(k0, k1 + 1) * self.h
+        if spec.kind == "sine":
+            return spec.amplitude * np.sin(2.0 * np.pi * spec.frequency * t + spec.phase)
+        if spec.kind == "sweep":
+            return _sweep(spec, t, self.n_steps * self.h, self.band)
+        assert self._csv is not None
+        return spec.scale * _csv_on_grid(*self._csv, np.arange(k0, k1 + 1), t)
+
+    def _white(self, k0: int, k1: int) -> np.ndarray:
+        if k0 != max(self._drawn - 1, 0):
+            raise ValueError(f"white-noise windows must follow each other (asked {k0})")
+        spec = self.spec
+        draws = self.rng.standard_normal(k1 + 1 - self._drawn)
+        fresh = spec.mean + math.sqrt(spec.variance) * draws
+        out = np.concatenate([self._last, fresh]) if self._drawn else fresh
+        self._drawn = k1 + 1
+        self._last = out[-1:].copy()
+        return out
+
+
+class ArrayDisturbance:
+    """Disturbance samples given as an array, served window by window like a stream."""
+
+    def __init__(self, samples: np.ndarray) -> None:
+        self.samples = samples
+
+    def window(self, k0: int, k1: int) -> np.ndarray:
+        return self.samples[k0 : k1 + 1]
+
+
+class NoiseStream:
+    """Sensor noise n_k, k = 0 .. n_steps - 1, drawn chunk by chunk in order (as one draw)."""
+
+    def __init__(self, noise_std: float, rng: np.random.Generator) -> None:
+        self.noise_std, self.rng, self._drawn = noise_std, rng, 0
+
+    def chunk(self, k0: int, k1: int) -> np.ndarray:
+        """n_k0 .. n_{k1-1}."""
+        if k0 != self._drawn:
+            raise ValueError(f"noise chunks must follow each other (asked {k0})")
+        self._drawn = k1
+        if self.noise_std == 0.0:
+            return np.zeros(k1 - k0)
+        return self.noise_std * self.rng.standard_normal(k1 - k0)
 
 
 def _sweep(
@@ -136,33 +209,39 @@ def _numeric(series: object, path: Path, name: str) -> np.ndarray:
     return numbers
 
 
-def csv_samples(spec: DisturbanceSpec, t: np.ndarray) -> np.ndarray:
-    """CSV values on the grid: interpolated in time, or one row per step."""
+def _checked_csv(
+    spec: DisturbanceSpec, n_steps: int, h: float
+) -> tuple[np.ndarray | None, np.ndarray]:
+    """(time or None, values) of a CSV disturbance, checked to cover a run of n_steps."""
     assert spec.path is not None
     time, values = read_csv_signal(spec.path, spec.column, spec.time_column)
     if time is None:
-        if values.size < t.size - 1:
+        if values.size < n_steps:
             raise ConfigError(
-                f"{spec.path}: {values.size} rows, but the run needs {t.size - 1} "
+                f"{spec.path}: {values.size} rows, but the run needs {n_steps} "
                 "(one per step; or give [disturbance] time_column)"
             )
-        out = np.empty(t.size)
-        n = min(values.size, t.size)
-        out[:n] = values[:n]
-        out[n:] = values[-1]
-        return out
+        return None, values
     if np.any(np.diff(time) <= 0):
         raise ConfigError(f"{spec.path}: column '{spec.time_column}' must increase strictly")
-    if time[0] > t[0] + 1e-12 or time[-1] < t[-2] - 1e-12:
+    t_end = (n_steps - 1) * h  # the last step's start: d_N is held beyond the file
+    if time[0] > 1e-12 or time[-1] < t_end - 1e-12:
         raise ConfigError(
             f"{spec.path}: time covers [{time[0]:g}, {time[-1]:g}] s, the run needs "
-            f"[0, {t[-2]:g}] s"
+            f"[0, {t_end:g}] s"
         )
+    return time, values
+
+
+def _csv_on_grid(
+    time: np.ndarray | None, values: np.ndarray, k: np.ndarray, t: np.ndarray
+) -> np.ndarray:
+    """The CSV signal at steps ``k`` (times ``t``): row k (the last row held), or interpolated."""
+    if time is None:
+        return values[np.minimum(k, values.size - 1)]
     return np.interp(t, time, values)
 
 
 def sensor_noise(noise_std: float, n_steps: int, rng: np.random.Generator) -> np.ndarray:
     """Additive Gaussian noise on the measured acceleration, one sample per step."""
-    if noise_std == 0.0:
-        return np.zeros(n_steps)
-    return noise_std * rng.standard_normal(n_steps)
+    return NoiseStream(noise_std, rng).chunk(0, n_steps)

@@ -5,12 +5,14 @@
  * Step order (docs/architecture.md), at t_k = k h:
  *   read structure x, v, a (a reflects the command held over [t_{k-1}, t_k));
  *   record them; stop if |a| > bound or x, v, a not finite (control, force stay NaN);
- *   y = a + noise[k];  u = C xi + D y;  xi <- A xi + B y;
+ *   y = a + noise[k];  u = C xi + D y;  xi <- A xi + B y;  stop if u is not finite;
  *   coupled: set (u, x, v) on the actuator (+ host slopes v, a), read its force F,
- *            doStep the actuator, read its end force F_end (predictor coupling);
+ *            stop if F is not finite; doStep the actuator, read its end force F_end
+ *            (predictor coupling);
  *   set (F or u, d_k) on the structure, with the slopes (F_end - F)/h and
  *   (d_{k+1} - d_k)/h where enabled; doStep the structure over [t_k, t_k + h).
  * The Python path in vco_cosim/cosim/master.py does exactly the same; a test proves it.
+ * dist, noise and the record hold one chunk: they are indexed by k - k_begin.
  */
 #include <math.h>
 #include <stddef.h>
@@ -77,7 +79,8 @@ static double ctrl_step(vco_ctrl *c, double y)
  *        4 = host-motion slopes (v_k, a_k) on the actuator. */
 enum { INTERP_D = 1, PREDICT_F = 2, HOST_SLOPES = 4 };
 
-/* Run steps k_begin .. k_end - 1. act == NULL: s is a monolithic rig FMU. */
+/* Run steps k_begin .. k_end - 1 (dist[0] = d_{k_begin}, noise[0] and the record's rows
+ * 0 .. k_end - k_begin - 1 likewise). act == NULL: s is a monolithic rig FMU. */
 int vco_run(const vco_slave *s, const vco_slave *act, vco_ctrl *ctrl,
             const double *dist, const double *noise, double h, long k_begin, long k_end,
             double bound, int flags, vco_record *rec,
@@ -89,21 +92,27 @@ int vco_run(const vco_slave *s, const vco_slave *act, vco_ctrl *ctrl,
     int st;
 
     for (k = k_begin; k < k_end; ++k) {
-        double t = (double)k * h, x, v, a, y, u, d = dist[k];
+        const long j = k - k_begin;
+        double t = (double)k * h, x, v, a, y, u, d = dist[j];
         st = s->get_real(s->component, s->out_vr, 3, out);
         if (st > 1) FAIL(CALL_STRUCT_GET, st);
         x = out[0]; v = out[1]; a = out[2];
-        y = a + noise[k];
-        rec->disturbance[k] = d;
-        rec->acceleration[k] = y;
-        rec->acceleration_true[k] = a;
-        rec->displacement[k] = x;
-        rec->velocity[k] = v;
-        if (!(fabs(a) <= bound) || !isfinite(x + v)) {
+        y = a + noise[j];
+        rec->disturbance[j] = d;
+        rec->acceleration[j] = y;
+        rec->acceleration_true[j] = a;
+        rec->displacement[j] = x;
+        rec->velocity[j] = v;
+        if (!(fabs(a) <= bound) || !isfinite(x) || !isfinite(v)) {
             *k_stop = k;
             return VCO_DIVERGED;
         }
         u = ctrl_step(ctrl, y);
+        rec->control[j] = u;
+        if (!isfinite(u)) {
+            *k_stop = k;
+            return VCO_DIVERGED;
+        }
         slopes[0] = 0.0;
         if (act) {
             in[0] = u; in[1] = x; in[2] = v;
@@ -117,6 +126,11 @@ int vco_run(const vco_slave *s, const vco_slave *act, vco_ctrl *ctrl,
             }
             st = act->get_real(act->component, act->out_vr, 1, &F);
             if (st > 1) FAIL(CALL_ACT_GET, st);
+            rec->force[j] = F;
+            if (!isfinite(F)) {
+                *k_stop = k;
+                return VCO_DIVERGED;
+            }
             st = act->do_step(act->component, t, h, 1);
             if (st > 1) FAIL(CALL_ACT_STEP, st);
             if (flags & PREDICT_F) {
@@ -129,13 +143,12 @@ int vco_run(const vco_slave *s, const vco_slave *act, vco_ctrl *ctrl,
             F = NAN;
             in[0] = u;
         }
-        rec->control[k] = u;
-        rec->force[k] = F;
+        rec->force[j] = F;
         in[1] = d;
         st = s->set_real(s->component, s->in_vr, 2, in);
         if (st > 1) FAIL(CALL_STRUCT_SET, st);
         if (flags & (INTERP_D | PREDICT_F)) {
-            slopes[1] = (flags & INTERP_D) ? (dist[k + 1] - d) / h : 0.0;
+            slopes[1] = (flags & INTERP_D) ? (dist[j + 1] - d) / h : 0.0;
             st = s->set_der(s->component, s->in_vr, 2, order1, slopes);
             if (st > 1) FAIL(CALL_STRUCT_DER, st);
         }

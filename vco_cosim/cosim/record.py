@@ -1,0 +1,377 @@
+"""The record of a run, chunk by chunk: where it goes (sinks) and what is learnt on the way.
+
+The master hands every chunk of steps k0 .. k1-1 to a sink (``append(k0, k1, arrays)``,
+then ``close()``) and to a :class:`RecordStats`, so a run never needs its whole record in
+memory:
+
+- :class:`MemorySink` keeps it (the Python API: ``SimulationResult.data``);
+- :class:`CsvSink` and :class:`ParquetSink` write it to a file as it comes (``vco-cosim
+  run``), in buffers of constant size; on any exception, KeyboardInterrupt and SystemExit
+  included, :meth:`abort` closes and removes the partial file;
+- :class:`RecordStats` accumulates the summary figures (RMS values, index L (3.57) per
+  interval), the per-interval energy of every signal (the stability evidence of
+  :func:`sustained_growth`) and a min/max envelope for the plots.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any, Protocol
+
+import numpy as np
+import pandas as pd
+
+from vco_cosim.cosim.signals import RECORD_SIGNALS
+
+COLUMNS = ("time", *RECORD_SIGNALS)
+#: rows per write of the file sinks (and per Parquet row group): ~8 MB of float64
+WRITE_ROWS = 131072
+#: columns of the run plots, kept as a min/max envelope
+ENVELOPE_COLUMNS = ("acceleration", "acceleration_true", "control", "force")
+#: envelope bins: more than the pixel columns of a run plot (880 at 8 in and 110 dpi)
+ENVELOPE_BINS = 2000
+FORMATS = ("csv", "parquet")
+
+Arrays = Mapping[str, np.ndarray]
+
+
+class RecordSink(Protocol):
+    """Receives the record chunk by chunk (rows k0 .. k1-1), then ``close()``."""
+
+    def append(self, k0: int, k1: int, arrays: Arrays) -> None: ...
+
+    def close(self) -> None: ...
+
+
+# --- sinks -------------------------------------------------------------------------------
+
+
+class MemorySink:
+    """Keeps the record in memory, preallocated for ``n_rows``; :meth:`frame` gives it."""
+
+    def __init__(self, n_rows: int) -> None:
+        self.columns = {name: np.full(n_rows, np.nan) for name in COLUMNS}
+        self.rows = 0
+
+    def append(self, k0: int, k1: int, arrays: Arrays) -> None:
+        for name, column in self.columns.items():
+            column[k0:k1] = arrays[name]
+        self.rows = k1
+
+    def close(self) -> None:
+        return None
+
+    def frame(self) -> pd.DataFrame:
+        """The rows received, as a DataFrame with the record's columns in order."""
+        return pd.DataFrame({k: v[: self.rows] for k, v in self.columns.items()}, columns=COLUMNS)
+
+
+class _BufferedFileSink:
+    """A file written in buffers of :data:`WRITE_ROWS` rows; removed again by :meth:`abort`."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._parts: list[pd.DataFrame] = []
+        self._buffered = 0
+        self.rows = 0
+        self.closed = False
+
+    def append(self, k0: int, k1: int, arrays: Arrays) -> None:
+        if k0 != self.rows:
+            raise ValueError(f"{self.path.name}: rows {k0}..{k1} do not follow row {self.rows}")
+        try:
+            # a copy: the master reuses its chunk buffers
+            block = {c: np.array(arrays[c], dtype=float) for c in COLUMNS}
+            self._parts.append(pd.DataFrame(block, columns=COLUMNS))
+            self._buffered += k1 - k0
+            self.rows = k1
+            if self._buffered >= WRITE_ROWS:
+                self._flush()
+        except BaseException:
+            self.abort()
+            raise
+
+    def close(self) -> None:
+        """Write what is buffered and close the file (a record of 0 rows gets its header)."""
+        if self.closed:
+            return
+        try:
+            self._flush(final=True)
+            self._finish()
+        except BaseException:
+            self.abort()
+            raise
+        self.closed = True
+
+    def abort(self) -> None:
+        """Close and remove the partial file (never raises)."""
+        self.closed = True
+        self._parts = []
+        with contextlib.suppress(Exception):  # the file goes anyway
+            self._finish()
+        self.path.unlink(missing_ok=True)
+
+    def _flush(self, final: bool = False) -> None:
+        if not self._parts and not (final and self.rows == 0):
+            return
+        parts = self._parts or [pd.DataFrame(columns=list(COLUMNS), dtype=float)]
+        block = parts[0] if len(parts) == 1 else pd.concat(parts, ignore_index=True)
+        self._parts, self._buffered = [], 0
+        self._write(block)
+
+    def _write(self, block: pd.DataFrame) -> None:
+        raise NotImplementedError
+
+    def _finish(self) -> None:
+        raise NotImplementedError
+
+    def __enter__(self) -> _BufferedFileSink:
+        return self
+
+    def __exit__(self, kind: Any, exc: Any, tb: Any) -> None:
+        if kind is None:
+            self.close()
+        else:
+            self.abort()
+
+
+class CsvSink(_BufferedFileSink):
+    """The record as CSV, the same text as ``SimulationResult.data.to_csv(index=False)``
+    (pandas writes the shortest repr of each float: exact round trip)."""
+
+    def __init__(self, path: str | Path) -> None:
+        super().__init__(path)
+        self._file: IO[str] | None = open(self.path, "w", newline="", encoding="utf-8")  # noqa: SIM115
+        self._header = True
+
+    def _write(self, block: pd.DataFrame) -> None:
+        assert self._file is not None
+        block.to_csv(self._file, index=False, header=self._header, lineterminator="\n")
+        self._header = False
+
+    def _finish(self) -> None:
+        if self._file is not None:
+            file, self._file = self._file, None
+            file.close()
+
+
+class ParquetSink(_BufferedFileSink):
+    """The record as Parquet (pyarrow), one row group per :data:`WRITE_ROWS` rows, float64."""
+
+    def __init__(self, path: str | Path) -> None:
+        super().__init__(path)
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        self._pa = pa
+        self._schema = pa.schema([(c, pa.float64()) for c in COLUMNS])
+        self._writer: Any = pq.ParquetWriter(self.path, self._schema)
+
+    def _write(self, block: pd.DataFrame) -> None:
+        table = self._pa.Table.from_pandas(block, schema=self._schema, preserve_index=False)
+        self._writer.write_table(table)
+
+    def _finish(self) -> None:
+        if self._writer is not None:
+            writer, self._writer = self._writer, None
+            writer.close()
+
+
+def file_sink(folder: Path, fmt: str) -> _BufferedFileSink:
+    """``timeseries.csv`` or ``timeseries.parquet`` in ``folder``."""
+    if fmt not in FORMATS:
+        raise ValueError(f"record format must be one of {FORMATS}, not {fmt!r}")
+    return (
+        CsvSink(folder / "timeseries.csv")
+        if fmt == "csv"
+        else ParquetSink(folder / "timeseries.parquet")
+    )
+
+
+def estimated_bytes(n_rows: int, fmt: str) -> int:
+    """Estimated size of a record of ``n_rows`` rows.
+
+    CSV: about 158 bytes a row measured (shortest float repr of 8 columns, up to 24
+    characters each); estimated at 165. Parquet: 8 float64 columns, 64 bytes a row (random
+    doubles do not compress), plus a little per row group.
+    """
+    per_row = 165 if fmt == "csv" else 64
+    return int(n_rows * per_row + 4096 * (1 + n_rows // WRITE_ROWS))
+
+
+# --- figures accumulated on the way --------------------------------------------------------
+
+
+class _Intervals:
+    """Per-interval energy sum(y^2) of one signal over complete intervals of ``size``
+    samples, up to its first non-finite sample (a diverged run's record ends in them)."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self.sums: list[np.ndarray] = []
+        self.tail = np.empty(0)
+        self.ended = False
+
+    def add(self, y: np.ndarray) -> None:
+        if self.ended:
+            return
+        bad = np.flatnonzero(~np.isfinite(y))
+        if bad.size:
+            y, self.ended = y[: bad[0]], True
+        if self.tail.size:
+            y = np.concatenate([self.tail, y])
+        m = y.size // self.size
+        if m:
+            self.sums.append(np.sum(y[: m * self.size].reshape(m, self.size) ** 2, axis=1))
+        self.tail = y[m * self.size :].copy()
+
+    def complete(self) -> np.ndarray:
+        return np.concatenate(self.sums) if self.sums else np.empty(0)
+
+    def with_partial(self) -> np.ndarray:
+        """Complete intervals, then the partial one scaled to a full interval."""
+        full = self.complete()
+        if not self.tail.size:
+            return full
+        with np.errstate(over="ignore"):
+            return np.append(full, np.sum(self.tail**2) * self.size / self.tail.size)
+
+
+class _Envelope:
+    """Min and max of each signal over ``bins`` equal runs of the planned ``n`` samples."""
+
+    def __init__(self, n: int, bins: int, columns: Sequence[str]) -> None:
+        self.n, self.bins = n, max(min(n, bins), 1)
+        self.lo = {c: np.full(self.bins, np.nan) for c in columns}
+        self.hi = {c: np.full(self.bins, np.nan) for c in columns}
+
+    def add(self, k0: int, k1: int, arrays: Arrays) -> None:
+        b = np.arange(k0, k1) * self.bins // self.n
+        starts = np.concatenate([[0], np.flatnonzero(np.diff(b)) + 1])
+        ids = b[starts]
+        for c, lo in self.lo.items():
+            y = np.asarray(arrays[c], dtype=float)
+            lo[ids] = np.fmin(lo[ids], np.fmin.reduceat(y, starts))
+            self.hi[c][ids] = np.fmax(self.hi[c][ids], np.fmax.reduceat(y, starts))
+
+    def result(self, step: float, rows: int) -> dict[str, np.ndarray]:
+        """``time`` (bin centres) and ``<column>_min`` / ``<column>_max`` for bins with data."""
+        edges = -(-np.arange(self.bins + 1) * self.n // self.bins)  # ceil(b n / bins)
+        used = edges[:-1] < rows
+        last = np.minimum(edges[1:], rows) - 1
+        out = {"time": 0.5 * (edges[:-1] + last)[used] * step}
+        for c in self.lo:
+            out[f"{c}_min"], out[f"{c}_max"] = self.lo[c][used], self.hi[c][used]
+        return out
+
+
+class RecordStats:
+    """Summary figures of a record, accumulated chunk by chunk in constant memory (but for
+    one number per interval): RMS of each signal over its finite samples, the energy per
+    ``interval`` samples of each signal (index L (3.57) is that of the measured
+    acceleration, divided by f_s), and the min/max envelope of the plotted signals."""
+
+    def __init__(self, n_steps: int, step: float, interval: int, bins: int = ENVELOPE_BINS):
+        self.n_steps, self.step, self.interval = n_steps, step, interval
+        self.rows = 0
+        self._sq = dict.fromkeys(RECORD_SIGNALS, 0.0)
+        self._count = dict.fromkeys(RECORD_SIGNALS, 0)
+        self._intervals = {c: _Intervals(interval) for c in RECORD_SIGNALS}
+        self._envelope = _Envelope(n_steps, bins, ENVELOPE_COLUMNS)
+
+    def add(self, k0: int, k1: int, arrays: Arrays) -> None:
+        """Take rows k0 .. k1-1 (in order)."""
+        if k1 <= k0:
+            return
+        with np.errstate(over="ignore"):  # a diverging signal's squares may overflow: inf
+            for c in RECORD_SIGNALS:
+                y = np.asarray(arrays[c], dtype=float)
+                ok = y[np.isfinite(y)]
+                self._sq[c] += float(np.sum(ok * ok))
+                self._count[c] += ok.size
+                self._intervals[c].add(y)
+        self._envelope.add(k0, k1, arrays)
+        self.rows = k1
+
+    def rms(self, column: str) -> float:
+        """RMS over the finite samples (NaN if none)."""
+        n = self._count[column]
+        return math.sqrt(self._sq[column] / n) if n else math.nan
+
+    def index_L(self) -> np.ndarray:
+        """L_i (3.57) of the measured acceleration per complete interval."""
+        return self._intervals["acceleration"].complete() / (1.0 / self.step)
+
+    def energies(self, column: str, partial: bool = False) -> np.ndarray:
+        """sum(y^2) per complete interval (and the partial one, scaled, if ``partial``)."""
+        iv = self._intervals[column]
+        return iv.with_partial() if partial else iv.complete()
+
+    def envelope(self) -> dict[str, np.ndarray]:
+        """Min/max envelope of the plotted signals (see :class:`_Envelope`)."""
+        return self._envelope.result(self.step, self.rows)
+
+
+# --- stability evidence --------------------------------------------------------------------
+
+#: growth of L that counts as sustained: at least this factor over the last intervals
+GROWTH_FACTOR = 10.0
+#: the drive may rise this much over the same intervals and the growth still counts
+DRIVE_RISE = 2.0
+
+
+@dataclass(frozen=True)
+class Growth:
+    """Sustained growth over the last ``intervals`` intervals, by ``factor`` in all."""
+
+    intervals: int
+    factor: float
+    first: int  # index of the interval the growth starts from
+
+
+def sustained_growth(
+    levels: Any, drive: Any = None, factor: float = GROWTH_FACTOR, drive_rise: float = DRIVE_RISE
+) -> Growth | None:
+    """Growth that only an unstable loop shows, at the end of per-interval energies.
+
+    Over the last m intervals (any m >= 1), with e the last:
+
+    (a) the energy rose in every one of them by at least ``factor``^(1/m) (so by
+        ``factor`` in all): an exponential, not a power law. The ring-up of a resonance
+        from rest (amplitude ~ t, energy per interval ~ i^3 - (i-1)^3) has the ratios
+        (3i^2 + 3i + 1) / (3i^2 - 3i + 1) < 10^(1/i), so never qualifies;
+    (b) the last energy is ``factor`` times every energy before the window (a new level,
+        not a fluctuation: a stationary response does not beat its own history tenfold;
+        nothing to beat when the window starts at the first interval);
+    (c) the ``drive`` (the disturbance's energy per interval) stayed within ``drive_rise``
+        of its value at the window's start: a response that grows because its excitation
+        switches on or ramps up is no instability.
+
+    Returns the growth found with the longest window, or None.
+    """
+    y = np.asarray(levels, dtype=float)
+    d = None if drive is None else np.asarray(drive, dtype=float)
+    e = y.size - 1
+    if e < 1 or np.any(np.isnan(y)):
+        return None
+    before = np.maximum.accumulate(y)
+    found, low = None, math.inf
+    for m in range(1, e + 1):
+        start = e - m
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rise = y[start + 1] / y[start]  # inf/inf (overflowed squares) is no rise
+        if not (y[start] > 0 and rise > 1.0):
+            break
+        low = min(low, float(rise))
+        if low < factor ** (1.0 / m):
+            continue
+        if start > 0 and y[e] < factor * before[start - 1]:
+            continue
+        if d is not None and d.size > e and np.max(d[start : e + 1]) > drive_rise * d[start]:
+            continue
+        found = Growth(m, float(y[e] / y[start]), start)
+    return found
