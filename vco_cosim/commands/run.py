@@ -1,34 +1,48 @@
 """`vco-cosim run CONFIG --out DIR`: one co-simulation run, written atomically.
 
 DIR receives ``timeseries.csv`` (time, disturbance, control, acceleration (measured),
-acceleration_true, displacement, velocity, force), ``summary.json`` (RMS values, index L
-(3.57) per 1000-sample interval, stability, steps, wall time, message, config echo) and
-two PNG plots; for an online-tuned controller (``adaptive-lqr``) also
-``adaptation_history.csv`` (θ_k, Δ_k, L̂± and θ_k+1 per SPSA iteration),
-``adaptation_evaluations.csv`` (L̂ (5.7) per m-sample evaluation), ``theta.png`` and the
-final θ in the summary. Everything is written to a temporary folder beside DIR and renamed into
-place at the end, so an error never leaves a half-written DIR. A run that diverges keeps
-its record, says ``"stable": false`` and exits with status 3.
+acceleration_true, displacement, velocity, force; ``timeseries.parquet`` with ``--format
+parquet``), ``summary.json`` (RMS values, index L (3.57) per 1000-sample interval,
+stability, steps, wall time, message, config echo) and two PNG plots; for an online-tuned
+controller (``adaptive-lqr``) also ``adaptation_history.csv`` (θ_k, Δ_k, L̂± and θ_k+1 per
+SPSA iteration), ``adaptation_evaluations.csv`` (L̂ (5.7) per m-sample evaluation),
+``theta.png`` and the final θ in the summary.
+
+The record is streamed to its file while the run goes (memory does not grow with the
+duration), into a temporary folder beside DIR that is renamed into place at the end, so an
+error never leaves a half-written DIR. A record estimated above 1 GB is announced on stderr
+before the run; one larger than the free space of DIR's file system is refused up front.
+The plots of a long run show the min/max envelope of each signal per pixel column. A run
+that diverges (or whose L grows without end) keeps its record, says ``"stable": false``
+and exits with status 3.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
 from vco_cosim.atomic import atomic_folder
 from vco_cosim.commands._common import add_config_arguments, load_run_config
-from vco_cosim.cosim.master import SimulationResult
-from vco_cosim.cosim.runner import run_config
+from vco_cosim.cosim.record import FORMATS, estimated_bytes
+from vco_cosim.cosim.runner import RecordedRun, record_run
+from vco_cosim.errors import ConfigError
 from vco_cosim.jsonutil import json_safe
+
+if TYPE_CHECKING:
+    from vco_cosim.cosim.config import RigConfig
 
 NAME = "run"
 HELP = "run one rig configuration (TOML) and write time series, summary and plots"
 EXIT_UNSTABLE = 3
+#: records from this size on are announced before the run starts
+ANNOUNCE_BYTES = 10**9
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -39,6 +53,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=Path,
         default=None,
         help="use this controller.json instead of designing one",
+    )
+    parser.add_argument(
+        "--format",
+        choices=FORMATS,
+        default="csv",
+        help="time-series file: csv (default) or parquet (smaller, faster; for long runs)",
     )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     progress = parser.add_mutually_exclusive_group()
@@ -52,21 +72,56 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     progress.add_argument("--no-progress", dest="progress", action="store_false")
 
 
-def summary_document(result: SimulationResult, config_path: Path, raw: dict) -> dict:
+def _size(n_bytes: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB"):
+        if n_bytes < 1000 or unit == "TB":
+            return f"{n_bytes:.3g} {unit}"
+        n_bytes /= 1000
+    raise AssertionError("unreachable")
+
+
+def _free_bytes(out: Path) -> int:
+    """Free space of the file system that will hold ``out`` (its nearest existing parent)."""
+    here = Path(out).resolve()
+    while not here.exists() and here != here.parent:
+        here = here.parent
+    return shutil.disk_usage(here).free
+
+
+def check_record_size(n_rows: int, fmt: str, out: Path) -> int:
+    """Refuse a record larger than the free space at ``out``; announce a large one."""
+    need, free = estimated_bytes(n_rows, fmt), _free_bytes(out)
+    if need > free:
+        hint = "--format parquet (about " + _size(estimated_bytes(n_rows, "parquet")) + "), "
+        raise ConfigError(
+            f"{out}: the record of {n_rows:,} steps needs about {_size(need)} ({fmt}), but its"
+            f" file system has {_size(free)} free; use {hint if fmt == 'csv' else ''}a shorter"
+            " [simulation] duration or a larger step"
+        )
+    if need >= ANNOUNCE_BYTES:
+        print(
+            f"vco-cosim run: the record of {n_rows:,} steps will take about {_size(need)}"
+            f" ({fmt}) in {out}",
+            file=sys.stderr,
+        )
+    return need
+
+
+def summary_document(run: RecordedRun, config_path: Path, raw: dict) -> dict:
     """summary.json content: the run's figures plus the configuration echo."""
-    doc = result.summary()
+    doc = dict(run.summary)
     doc["config_file"] = str(config_path)
     doc["config"] = raw
     return json_safe(doc)
 
 
-def write_plots(result: SimulationResult, folder: Path) -> None:
-    """acceleration.png and control.png (versus time)."""
+def write_plots(run: RecordedRun, folder: Path) -> None:
+    """acceleration.png and control.png (versus time), from the record's min/max envelope."""
     from matplotlib.figure import Figure
 
-    from vco_cosim.report.plots import save_png
+    from vco_cosim.report.plots import plot_envelope, save_png
 
-    df = result.data
+    env = run.envelope
     specs = (
         (
             "acceleration.png",
@@ -83,14 +138,14 @@ def write_plots(result: SimulationResult, folder: Path) -> None:
         fig = Figure(figsize=(8, 3.5), layout="constrained")
         ax = fig.subplots()
         for column, label in columns:
-            ax.plot(df["time"], df[column], lw=0.6, label=label)
+            plot_envelope(
+                ax, env["time"], env[f"{column}_min"], env[f"{column}_max"], lw=0.6, label=label
+            )
         ax.set_xlabel("time [s]")
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right")
-        ax.set_title(
-            ("stable" if result.stable else "UNSTABLE") + f" - {result.message}", fontsize=8
-        )
+        ax.set_title(("stable" if run.stable else "UNSTABLE") + f" - {run.message}", fontsize=8)
         save_png(fig, folder / name, dpi=110)
 
 
@@ -113,21 +168,25 @@ def write_theta_plot(history: pd.DataFrame, path: Path) -> Path:
 
 
 def write_results(
-    result: SimulationResult, out: Path, config_path: Path, raw: dict, plots: bool = True
-) -> Path:
-    """Write DIR atomically: build it in a temporary sibling, then rename it into place."""
+    config_path: Path,
+    cfg: RigConfig,
+    controller: Any | None,
+    out: Path,
+    fmt: str = "csv",
+    plots: bool = True,
+    progress: bool = False,
+) -> tuple[Path, RecordedRun]:
+    """Run and write DIR atomically: the record streams into a temporary sibling during the
+    simulation, the summary and plots follow, then the folder is renamed into place."""
     with atomic_folder(out) as tmp:
-        # pandas writes the shortest repr of each float: exact round trip
-        result.data.to_csv(tmp / "timeseries.csv", index=False)
-        for name, table in result.tables.items():
-            table.to_csv(tmp / f"{name}.csv", index=False)
-        doc = summary_document(result, config_path, raw)
+        recorded = record_run(cfg, controller, tmp, fmt, progress)
+        doc = summary_document(recorded, config_path, cfg.to_dict())
         (tmp / "summary.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
         if plots:
-            write_plots(result, tmp)
-            if "adaptation_history" in result.tables:
-                write_theta_plot(result.tables["adaptation_history"], tmp / "theta.png")
-    return out.resolve()
+            write_plots(recorded, tmp)
+            if "adaptation_history" in recorded.tables:
+                write_theta_plot(recorded.tables["adaptation_history"], tmp / "theta.png")
+    return out.resolve(), recorded
 
 
 def run(args: argparse.Namespace) -> int:
@@ -138,12 +197,14 @@ def run(args: argparse.Namespace) -> int:
 
         controller = load_controller(args.controller)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
-    result = run_config(cfg, controller, progress=progress)
-    out = write_results(result, args.out, args.config, cfg.to_dict(), plots=not args.no_plots)
-    s = result.summary()
-    if not result.stable:
+    check_record_size(cfg.n_steps, args.format, args.out)
+    out, recorded = write_results(
+        args.config, cfg, controller, args.out, args.format, not args.no_plots, progress
+    )
+    s = recorded.summary
+    if not recorded.stable:
         print(
-            f"vco-cosim run: error: {args.config}: {result.message}; record kept in {out}",
+            f"vco-cosim run: error: {args.config}: {recorded.message}; record kept in {out}",
             file=sys.stderr,
         )
         return EXIT_UNSTABLE

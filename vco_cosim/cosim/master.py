@@ -170,6 +170,7 @@ class _Run:
     diverged: bool = False
     cause: str = ""  # what diverged (for the message)
     last: dict[str, float] = field(default_factory=dict)  # the last row kept
+    write_s: float = 0.0  # wall time spent in the sink
 
 
 def _disturbance(rig: Rig, disturbance: Any, n: int, h: float, rng: np.random.Generator) -> Any:
@@ -237,9 +238,11 @@ def simulate(
     own state is not advanced by such a run. ``progress`` shows a tqdm bar on stderr.
 
     The record goes chunk by chunk to ``sink`` (``append(k0, k1, arrays)``, then
-    ``close()``; ``abort()`` too, if it has one, when an exception ends the run); by
+    ``close()``; ``abort()`` instead, if it has one, when an exception ends the run); by
     default it is kept in memory as ``result.data``. The summary figures are accumulated
     on the way either way (``result.stats``), so memory does not grow with the duration.
+    ``wall_time_s`` is the co-simulation's; the time spent in the sink is
+    ``extra["record_write_s"]``.
 
     Stability (``result.stable``): the run stops, keeping its record, when |a| passes the
     divergence bound, when x, v, a, the command u or the actuator force turns NaN/inf, or
@@ -280,14 +283,16 @@ def simulate(
         used_fast = _run_fast(run) if use_fast else False
         if not used_fast:
             _run_python(run)
+        t_close = time.perf_counter()
         run.sink.close()
+        run.write_s += time.perf_counter() - t_close
     except BaseException:
         getattr(run.sink, "abort", run.sink.close)()
         raise
     finally:
         if bar is not None:
             bar.close()
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t0 - run.write_s
     return _result(run, wall, used_fast, memory)
 
 
@@ -333,7 +338,9 @@ def _emit(run: _Run, k0: int, k1: int) -> None:
     rows = k1 - k0
     arrays = {"time": np.arange(k0, k1) * run.h}
     arrays.update({c: v[:rows] for c, v in run.buf.items()})
+    t0 = time.perf_counter()
     run.sink.append(k0, k1, arrays)
+    run.write_s += time.perf_counter() - t0
     run.stats.add(k0, k1, arrays)
     if rows:
         run.last = {c: float(v[-1]) for c, v in arrays.items()}
@@ -403,6 +410,7 @@ def _result(run: _Run, wall: float, used_fast: bool, memory: MemorySink | None) 
         message=msg,
         step=run.h,
         fast_path=used_fast,
+        extra={"record_write_s": run.write_s},
         stats=run.stats,
     )
 

@@ -140,18 +140,21 @@ class _BufferedFileSink:
 
 
 class CsvSink(_BufferedFileSink):
-    """The record as CSV, the same text as ``SimulationResult.data.to_csv(index=False)``
-    (pandas writes the shortest repr of each float: exact round trip)."""
+    """The record as CSV, the same text as ``SimulationResult.data.to_csv(index=False)``:
+    the shortest repr of each float (exact round trip), NaN as an empty field.
+
+    Written with ``repr`` row by row rather than pandas' writer: the same text, ~1.6x
+    faster, and CSV formatting is what a long run spends most of its time on.
+    """
 
     def __init__(self, path: str | Path) -> None:
         super().__init__(path)
         self._file: IO[str] | None = open(self.path, "w", newline="", encoding="utf-8")  # noqa: SIM115
-        self._header = True
+        self._file.write(",".join(COLUMNS) + "\n")
 
     def _write(self, block: pd.DataFrame) -> None:
         assert self._file is not None
-        block.to_csv(self._file, index=False, header=self._header, lineterminator="\n")
-        self._header = False
+        self._file.write(csv_text(block))
 
     def _finish(self) -> None:
         if self._file is not None:
@@ -159,8 +162,18 @@ class CsvSink(_BufferedFileSink):
             file.close()
 
 
+def csv_text(block: pd.DataFrame) -> str:
+    """Rows of ``block`` as CSV lines (no header): repr of each float, NaN empty."""
+    columns = [block[c].to_numpy(dtype=float).tolist() for c in block.columns]
+    if not columns or not columns[0]:
+        return ""
+    text = "\n".join(",".join(map(repr, row)) for row in zip(*columns, strict=True)) + "\n"
+    return text.replace("nan", "")  # no float repr holds "nan" but NaN itself
+
+
 class ParquetSink(_BufferedFileSink):
-    """The record as Parquet (pyarrow), one row group per :data:`WRITE_ROWS` rows, float64."""
+    """The record as Parquet (pyarrow): float64 columns of the same names, a row group per
+    :data:`WRITE_ROWS` rows or so."""
 
     def __init__(self, path: str | Path) -> None:
         super().__init__(path)
@@ -169,7 +182,15 @@ class ParquetSink(_BufferedFileSink):
 
         self._pa = pa
         self._schema = pa.schema([(c, pa.float64()) for c in COLUMNS])
-        self._writer: Any = pq.ParquetWriter(self.path, self._schema)
+        # dictionary encoding does not pay on float signals (slower and larger); byte-stream
+        # split + zstd: ~50 bytes a row instead of 64
+        self._writer: Any = pq.ParquetWriter(
+            self.path,
+            self._schema,
+            use_dictionary=False,
+            compression="zstd",
+            use_byte_stream_split=True,
+        )
 
     def _write(self, block: pd.DataFrame) -> None:
         table = self._pa.Table.from_pandas(block, schema=self._schema, preserve_index=False)
@@ -196,8 +217,8 @@ def estimated_bytes(n_rows: int, fmt: str) -> int:
     """Estimated size of a record of ``n_rows`` rows.
 
     CSV: about 158 bytes a row measured (shortest float repr of 8 columns, up to 24
-    characters each); estimated at 165. Parquet: 8 float64 columns, 64 bytes a row (random
-    doubles do not compress), plus a little per row group.
+    characters each); estimated at 165. Parquet: 8 float64 columns, 64 bytes a row
+    uncompressed (about 50 written), plus a little per row group.
     """
     per_row = 165 if fmt == "csv" else 64
     return int(n_rows * per_row + 4096 * (1 + n_rows // WRITE_ROWS))

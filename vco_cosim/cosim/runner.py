@@ -1,14 +1,19 @@
-"""Run a configuration end to end: build the rig, design the controller, simulate."""
+"""Run a configuration end to end: build the rig, design the controller, simulate; with
+:func:`record_run`, stream the record into a folder as it is computed."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from vco_cosim.atomic import write_csv
 from vco_cosim.cosim.config import RigConfig
 from vco_cosim.cosim.master import NullController, SimulationResult, simulate
+from vco_cosim.cosim.record import RecordSink, file_sink
 from vco_cosim.cosim.rig import Rig, build_rig
 from vco_cosim.errors import VcoCosimError
 
@@ -71,17 +76,65 @@ class ScaledController:
 
 
 def run_config(
-    cfg: RigConfig, controller: Any | None = None, *, progress: bool = False
+    cfg: RigConfig,
+    controller: Any | None = None,
+    *,
+    progress: bool = False,
+    sink: RecordSink | None = None,
 ) -> SimulationResult:
-    """Build the rig of ``cfg``, design its controller (unless given) and run it."""
+    """Build the rig of ``cfg``, design its controller (unless given) and run it; the
+    record goes to ``sink`` (default: kept in memory as ``result.data``)."""
     with build_rig(cfg) as rig:
         if controller is None:
             controller = design_from_config(cfg, rig)
-        result = simulate(rig, controller, cfg.duration, cfg.step, progress=progress)
+        result = simulate(rig, controller, cfg.duration, cfg.step, progress=progress, sink=sink)
     result.extra["controller_kind"] = getattr(controller, "kind", type(controller).__name__)
     result.extra["actuator_nominal"] = dict(rig.actuator_nominal)
     _record_adaptation(result, controller)
     return result
+
+
+@dataclass
+class RecordedRun:
+    """A run whose record went to a file: what is needed to write its summary and plots.
+
+    Plain data (picklable), so a worker process can return it.
+    """
+
+    summary: dict[str, Any]
+    stable: bool
+    message: str
+    #: min/max envelope of the plotted signals (``time``, ``<signal>_min``, ``_max``)
+    envelope: dict[str, np.ndarray]
+    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+    files: list[str] = field(default_factory=list)
+
+
+def record_run(
+    cfg: RigConfig,
+    controller: Any | None,
+    folder: Path,
+    fmt: str = "csv",
+    progress: bool = False,
+) -> RecordedRun:
+    """Run ``cfg`` and stream its record into ``folder`` as it is computed.
+
+    Writes ``timeseries.csv`` (or ``timeseries.parquet``) chunk by chunk and the further
+    tables (``adaptation_*.csv``); memory does not grow with the duration. On any
+    exception (KeyboardInterrupt and SystemExit included) the partial record file is
+    removed before the exception goes on.
+    """
+    with file_sink(Path(folder), fmt) as sink:
+        result = run_config(cfg, controller, progress=progress, sink=sink)
+    files = [sink.path.name]
+    for name, table in result.tables.items():
+        write_csv(Path(folder) / f"{name}.csv", table)
+        files.append(f"{name}.csv")
+    assert result.stats is not None
+    return RecordedRun(
+        result.summary(), result.stable, result.message, result.stats.envelope(),
+        result.tables, files,
+    )  # fmt: skip
 
 
 def _record_adaptation(result: SimulationResult, controller: Any) -> None:

@@ -20,8 +20,10 @@ from matplotlib.figure import Figure
 from vco_cosim.analysis.index import index_times
 from vco_cosim.atomic import atomic_path
 
-__all__ = ["plot_frf", "plot_index", "plot_timeseries"]
+__all__ = ["minmax_envelope", "plot_envelope", "plot_frf", "plot_index", "plot_timeseries"]
 
+#: time series longer than this many samples are drawn as a min/max envelope
+ENVELOPE_COLUMNS = 2000
 OPEN_STYLE = dict(color="tab:blue", lw=1.0)
 CLOSED_STYLE = dict(color="tab:red", lw=1.0)
 
@@ -42,6 +44,37 @@ def _style(ax: Axes, xlabel: str | None, ylabel: str) -> None:
     ax.grid(True, which="minor", alpha=0.15)
 
 
+def minmax_envelope(
+    t: Any, y: Any, columns: int = ENVELOPE_COLUMNS
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(centre time, min, max) of ``y`` over ``columns`` equal runs of samples (NaN ignored).
+
+    A series no longer than ``columns`` comes back as it is (min = max = y).
+    """
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    if y.size <= columns:
+        return t, y, y
+    starts = -(-np.arange(columns) * y.size // columns)  # ceil(b n / columns)
+    ends = np.append(starts[1:], y.size) - 1
+    with np.errstate(invalid="ignore"):
+        lo, hi = np.fmin.reduceat(y, starts), np.fmax.reduceat(y, starts)
+    return 0.5 * (t[starts] + t[ends]), lo, hi
+
+
+def plot_envelope(ax: Axes, t: Any, lo: Any, hi: Any, **style: Any) -> None:
+    """Draw a min/max envelope as one line through (t_b, min_b), (t_b, max_b) per column:
+    at a column per pixel this is what drawing every sample would show."""
+    t, lo, hi = (np.asarray(a, float) for a in (t, lo, hi))
+    if np.array_equal(lo, hi, equal_nan=True):
+        ax.plot(t, lo, **style)
+        return
+    ax.plot(np.repeat(t, 2), np.column_stack([lo, hi]).ravel(), **style)
+
+
+def _plot_series(ax: Axes, t: Any, y: Any, **style: Any) -> None:
+    plot_envelope(ax, *minmax_envelope(t, y), **style)
+
+
 def plot_timeseries(
     df: pd.DataFrame,
     path: str | Path,
@@ -52,6 +85,7 @@ def plot_timeseries(
     """Measured acceleration [m/s^2] and control force [N] vs time [s].
 
     ``reference`` (e.g. the uncontrolled run) is drawn behind in the acceleration panel.
+    Long records are drawn as their min/max envelope (:func:`minmax_envelope`).
     """
     for col in ("time", "acceleration", "control"):
         if col not in df.columns:
@@ -59,9 +93,13 @@ def plot_timeseries(
     fig = Figure(figsize=(9, 6), layout="constrained")
     ax_a, ax_u = fig.subplots(2, 1, sharex=True)
     if reference is not None:
-        ax_a.plot(reference["time"], reference["acceleration"], label=labels[1], **OPEN_STYLE)
-    ax_a.plot(df["time"], df["acceleration"], label=labels[0], **CLOSED_STYLE)
-    ax_u.plot(df["time"], df["control"], color="tab:green", lw=0.8, label="control force u")
+        _plot_series(
+            ax_a, reference["time"], reference["acceleration"], label=labels[1], **OPEN_STYLE
+        )
+    _plot_series(ax_a, df["time"], df["acceleration"], label=labels[0], **CLOSED_STYLE)
+    _plot_series(
+        ax_u, df["time"], df["control"], color="tab:green", lw=0.8, label="control force u"
+    )
     _style(ax_a, None, "acceleration [m/s$^2$]")
     _style(ax_u, "time [s]", "control force [N]")
     ax_a.legend(loc="upper right")
