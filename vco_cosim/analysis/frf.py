@@ -54,6 +54,7 @@ __all__ = [
     "h1_expected",
     "linearize_fmu",
     "sampled_plant",
+    "spectral_radius",
     "sweep_estimate",
     "zoh_discretize",
 ]
@@ -246,6 +247,14 @@ def discrete_frf(A: Any, B: Any, C: Any, D: Any, Ts: float, freq_hz: Any) -> np.
             c @ np.linalg.solve(m, np.broadcast_to(b, (zs.size, *b.shape))) + d
         )
     return out[:, 0, 0] if d.shape == (1, 1) else out
+
+
+def spectral_radius(A: Any) -> float:
+    """max |eig(A)|: a discrete loop x_{k+1} = A x_k is stable iff this is < 1 (no FRF, no
+    reduction of a loop at or past 1: its response to a disturbance grows, it has no
+    steady state to read a magnitude from). 0 for an empty A."""
+    a = np.atleast_2d(np.asarray(A, dtype=float))
+    return float(np.max(np.abs(np.linalg.eigvals(a)))) if a.size else 0.0
 
 
 def zoh_discretize(A: Any, B: Any, Ts: float) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,11 @@ reduction at each open-loop peak is closed - open in dB (``peak_table``,
 
 Other rigs (time-varying or non-linear structures, CS-only vendor FMUs) fall back to
 co-simulation: an open-loop and a closed-loop run per cell, H1 estimates, and the run's
-divergence check as the stability verdict.
+stability verdict (divergence, or sustained growth of L (3.57)).
+
+An unstable cell has no reduction (NaN: empty in the CSV, "unstable" in the heat map).
+The map's purpose is to find such cells; :attr:`RobustnessMap.nominal` says whether the
+configuration's own cell is one (``vco-cosim robustness`` exits 3 only then).
 """
 
 from __future__ import annotations
@@ -26,7 +30,13 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
-from vco_cosim.analysis.frf import close_loop_sampled, discrete_frf, estimate_from_result, frf_db
+from vco_cosim.analysis.frf import (
+    close_loop_sampled,
+    discrete_frf,
+    estimate_from_result,
+    frf_db,
+    spectral_radius,
+)
 from vco_cosim.analysis.linear_rig import RigModels, couple, is_lti, rig_models
 from vco_cosim.analysis.peaks import peak_table
 from vco_cosim.errors import ConfigError, FmuError
@@ -58,9 +68,16 @@ class RobustnessMap:
     method: str
     controller_kind: str
     notes: list[str] = field(default_factory=list)
+    #: the configuration's own cell (its ErK, ErC): erk_pct, erc_pct, stable, spectral_radius
+    nominal: dict[str, Any] = field(default_factory=dict)
 
     def reduction_columns(self) -> list[str]:
         return [c for c in self.table.columns if c.startswith("reduction_db@")]
+
+    def unstable_cells(self) -> list[tuple[float, float]]:
+        """(ErK, ErC) [%] of every unstable cell of the map."""
+        bad = self.table[~self.table["stable"].astype(bool)]
+        return [(float(k), float(c)) for k, c in zip(bad["erk_pct"], bad["erc_pct"], strict=True)]
 
 
 def frequency_grid(band: tuple[float, float], a_continuous: Any = None) -> np.ndarray:
@@ -112,7 +129,7 @@ class _LinearCells:
         hold = self.models.disturbance_hold
         open_loop = close_loop_sampled(plant, None, self.ts, disturbance_hold=hold)
         closed = close_loop_sampled(plant, self.controller, self.ts, disturbance_hold=hold)
-        radius = float(np.max(np.abs(np.linalg.eigvals(closed[0]))))
+        radius = spectral_radius(closed[0])
         h_open = discrete_frf(*open_loop, self.ts, self.f)
         h_closed = discrete_frf(*closed, self.ts, self.f)
         return self.f, frf_db(h_open), frf_db(h_closed), radius < 1.0, radius
@@ -134,8 +151,10 @@ class _SimulatedCells:
         closed = run_config(cfg, self.controller)
         n = h1_segment(cfg.n_steps + 1, cfg.sample_rate)
         f, h_open, _ = estimate_from_result(opened.data, nperseg=n)
+        if not closed.stable:  # diverged or growing: no response to estimate
+            return f, frf_db(h_open), np.full(f.shape, math.nan), False, math.nan
         _, h_closed, _ = estimate_from_result(closed.data, nperseg=n)
-        return f, frf_db(h_open), frf_db(h_closed), bool(closed.stable), math.nan
+        return f, frf_db(h_open), frf_db(h_closed), True, math.nan
 
 
 def h1_segment(n_samples: int, fs: float, averages: int = 8) -> int:
@@ -188,8 +207,11 @@ def robustness_map(
         if chosen == "linear"
         else _SimulatedCells(cfg, controller)
     )
-    f, open_db, closed_db, _, _ = cells(cfg.actuator.stiffness_error, cfg.actuator.damping_error)
+    erk0, erc0 = cfg.actuator.stiffness_error, cfg.actuator.damping_error
+    f, open_db, closed_db, stable0, radius0 = cells(erk0, erc0)
     reference = peak_table(f, open_db, closed_db, *cfg.band)["peak_hz"].tolist()
+    nominal = {"erk_pct": 100 * erk0, "erc_pct": 100 * erc0, "stable": bool(stable0),
+               "spectral_radius": radius0}  # fmt: skip
     rows = []
     for k, c in _iterate(erk, erc, progress):
         f, open_db, closed_db, stable, radius = cells(k, c)
@@ -205,7 +227,9 @@ def robustness_map(
             f"H1 with nperseg = {n} (df = {cfg.sample_rate / n:.3g} Hz): sharp peaks "
             "read low by about (df / (zeta fn))^2 / 3; lengthen the run to refine"
         )
-    return RobustnessMap(pd.DataFrame(rows, columns=columns), reference, chosen, kind, notes)
+    return RobustnessMap(
+        pd.DataFrame(rows, columns=columns), reference, chosen, kind, notes, nominal
+    )
 
 
 def models_and_controller(cfg: Any) -> tuple[RigModels, Any]:

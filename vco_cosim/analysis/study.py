@@ -11,6 +11,11 @@ Two routes to the disturbance -> damping-point acceleration response:
 
 ``method="auto"`` takes the exact route where it applies and always runs the estimate
 too when asked to (``simulate=True``), so both can be compared.
+
+An unstable closed loop has no frequency response and no reduction: ``stable`` is False
+(exact route: spectral radius of the sampled closed loop >= 1; estimate: the closed-loop
+run diverged or its L (3.57) grew, see :func:`~vco_cosim.cosim.master.simulate`), the
+closed-loop levels are NaN and ``stability`` says why.
 """
 
 from __future__ import annotations
@@ -21,7 +26,13 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
-from vco_cosim.analysis.frf import close_loop_sampled, discrete_frf, estimate_from_result, frf_db
+from vco_cosim.analysis.frf import (
+    close_loop_sampled,
+    discrete_frf,
+    estimate_from_result,
+    frf_db,
+    spectral_radius,
+)
 from vco_cosim.analysis.linear_rig import lti_model
 from vco_cosim.analysis.peaks import peak_table
 from vco_cosim.cosim.config import RigConfig
@@ -45,6 +56,9 @@ class FrfStudy:
     estimate: dict[str, np.ndarray] = field(default_factory=dict)
     runs: dict[str, SimulationResult] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    stable: bool = True
+    #: why the closed loop is (un)stable, e.g. "spectral radius 1.0213 >= 1"
+    stability: str = ""
 
     def table(self) -> pd.DataFrame:
         """frf.csv: freq_hz, open_db, closed_db (+ the estimate on its own grid, if any)."""
@@ -71,8 +85,9 @@ def _linear_controller(controller: Any) -> tuple | None:
 
 def exact_frf(
     rig: Rig, controller: Any, cfg: RigConfig, freq_hz: np.ndarray
-) -> tuple[np.ndarray, np.ndarray] | None:
-    """(open, closed) complex FRFs from the linearised rig, or None where not applicable."""
+) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """(open, closed) complex FRFs from the linearised rig and the spectral radius of the
+    sampled closed loop, or None where not applicable."""
     ctrl = _linear_controller(controller)
     if ctrl is None:
         return None
@@ -84,7 +99,7 @@ def exact_frf(
     for k in (None, ctrl):
         A, B, C, D = close_loop_sampled(model, k, cfg.step, disturbance_hold=hold)
         out.append(discrete_frf(A, B, C, D, cfg.step, freq_hz))
-    return out[0], out[1]
+    return out[0], out[1], spectral_radius(A)
 
 
 def _estimate(cfg: RigConfig, rig: Rig, controller: Any) -> tuple[dict, dict[str, Any]]:
@@ -99,9 +114,12 @@ def _estimate(cfg: RigConfig, rig: Rig, controller: Any) -> tuple[dict, dict[str
         "closed": simulate(rig, controller, cfg.duration, cfg.step),
     }
     est: dict[str, np.ndarray] = {}
+    if not runs["open"].stable:
+        raise ConfigError(f"the open-loop run diverged: {runs['open'].message}")
     for name, res in runs.items():
-        if not res.stable:
-            raise ConfigError(f"the {name}-loop run diverged: {res.message}")
+        if not res.stable:  # the closed loop: no response to estimate
+            est[f"{name}_db"] = est[f"{name}_coherence"] = np.full(est["freq_hz"].shape, np.nan)
+            continue
         f, h, coh = estimate_from_result(res.data, method=method)
         est["freq_hz"], est[f"{name}_db"], est[f"{name}_coherence"] = f, frf_db(h), coh
     return est, runs
@@ -122,12 +140,34 @@ def frf_study(cfg: RigConfig, method: Method = "auto", simulate_too: bool = True
                     "no exact FRF: it needs a linear controller and a linear time-invariant"
                     " rig with Model-Exchange FMUs; use --method estimate"
                 )
-        est, runs = {}, {}
-        if exact is None or (simulate_too and method == "auto"):
+        est, runs, notes = {}, {}, []
+        exact_stable = exact is None or exact[2] < 1.0
+        if exact is None or (simulate_too and method == "auto" and exact_stable):
             est, runs = _estimate(cfg, rig, controller)
+        elif simulate_too and method == "auto":
+            notes.append("estimate skipped: the closed loop is unstable")
     if exact is not None:
         f, open_db, closed_db, used = grid, frf_db(exact[0]), frf_db(exact[1]), "exact"
     else:
         f, open_db, closed_db, used = est["freq_hz"], est["open_db"], est["closed_db"], "estimate"
+    stable, why = _stability(exact, runs)
+    if not stable:
+        closed_db = np.full(f.shape, np.nan)
     peaks = peak_table(f, open_db, closed_db, fmin=cfg.band[0], fmax=cfg.band[1])
-    return FrfStudy(f, open_db, closed_db, used, peaks, est, runs)
+    return FrfStudy(f, open_db, closed_db, used, peaks, est, runs, notes, stable, why)
+
+
+def _stability(exact: tuple | None, runs: dict[str, SimulationResult]) -> tuple[bool, str]:
+    """(stable, why) of the closed loop: the exact loop's spectral radius, and the verdict
+    of the closed-loop co-simulation where it ran."""
+    parts, stable = [], True
+    if exact is not None:
+        radius = exact[2]
+        stable = radius < 1.0
+        relation = "<" if stable else ">="
+        parts.append(f"spectral radius of the sampled closed loop {radius:.6g} {relation} 1")
+    closed = runs.get("closed")
+    if closed is not None and not closed.stable:
+        stable = False
+        parts.append(f"closed-loop run {closed.message}")
+    return stable, "; ".join(parts)

@@ -6,11 +6,16 @@ closed_db, reduction_db at the open-loop peaks in the configured band), ``frf.pn
 rigs with a linear controller the main table is the exact sampled-data response of the
 linearised FMUs; otherwise (or with ``--method estimate``) it is the H1 (white noise) or
 sweep estimate from an open- and a closed-loop run.
+
+An unstable closed loop (spectral radius of the sampled loop >= 1, or a closed-loop run
+that diverges or grows) gets no reduction: ``closed_db`` and ``reduction_db`` are empty,
+the ``stable`` column of peaks.csv is False, the plot and stderr say why, exit status 3.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -21,6 +26,7 @@ from vco_cosim.commands._common import add_config_arguments, load_run_config
 
 NAME = "frf"
 HELP = "frequency response disturbance -> acceleration, open and closed loop, with peaks"
+EXIT_UNSTABLE = 3
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,9 +43,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def format_peaks(peaks: pd.DataFrame) -> str:
+def format_peaks(peaks: pd.DataFrame, stable: bool = True) -> str:
+    """The peak table as text; an unstable loop's closed-loop columns read "unstable"."""
     if peaks.empty:
         return "no open-loop peaks in the band"
+    if not stable:
+        shown = peaks[["peak_hz", "open_db"]].assign(closed_db="unstable", reduction_db="-")
+        return shown.to_string(
+            index=False, formatters={"peak_hz": "{:8.2f}".format, "open_db": "{:8.2f}".format}
+        )
     return peaks.to_string(
         index=False,
         formatters={
@@ -55,7 +67,7 @@ def write_study(study: FrfStudy, folder: Path, title: str) -> None:
     from vco_cosim.report.plots import plot_frf
 
     study.table().to_csv(folder / "frf.csv", index=False)
-    study.peaks.to_csv(folder / "peaks.csv", index=False)
+    study.peaks.assign(stable=study.stable).to_csv(folder / "peaks.csv", index=False)
     if study.estimate:
         pd.DataFrame(study.estimate).to_csv(folder / "frf_estimate.csv", index=False)
     plot_frf(
@@ -64,7 +76,9 @@ def write_study(study: FrfStudy, folder: Path, title: str) -> None:
         study.closed_db,
         folder / "frf.png",
         peaks=study.peaks,
-        title=f"{title} ({study.method})",
+        title=f"{title} ({study.method})"
+        + ("" if study.stable else f"\nclosed loop UNSTABLE: {study.stability}"),
+        labels=("without control", "with control" if study.stable else "with control: unstable"),
     )
 
 
@@ -76,6 +90,13 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"{args.config}: {study.method} FRF, open-loop peaks in {cfg.band[0]:g}-{cfg.band[1]:g} Hz"
     )
-    print(format_peaks(study.peaks))
+    print(format_peaks(study.peaks, study.stable))
     print(f"written: {args.out}/frf.csv, peaks.csv, frf.png")
+    if not study.stable:
+        print(
+            f"vco-cosim frf: error: {args.config}: closed loop unstable, no reduction"
+            f" ({study.stability}); written to {args.out}",
+            file=sys.stderr,
+        )
+        return EXIT_UNSTABLE
     return 0

@@ -3,7 +3,12 @@
 For the configured structure and the nominal controller (or --controller controller.json):
 stability and peak reduction at the open-loop peaks for every actuator stiffness error
 ErK and damping error ErC [%] (default -50, -25, 0, 25, 50 each). Writes
-DIR/robustness.csv, DIR/robustness.png (heat map) and DIR/robustness.json (method, peaks).
+DIR/robustness.csv, DIR/robustness.png (heat map) and DIR/robustness.json (method, peaks,
+the nominal cell's stability, the unstable cells).
+
+Unstable cells are what a map is for: they are marked (``stable`` False, no reduction,
+"unstable" in the heat map) and the command exits 0. It exits 3 when the NOMINAL cell -
+the configuration's own ErK, ErC - is unstable: then the controller fails as designed.
 """
 
 from __future__ import annotations
@@ -16,9 +21,11 @@ from pathlib import Path
 from vco_cosim.analysis.robustness import DEFAULT_ERRORS_PCT, RobustnessMap, robustness_map
 from vco_cosim.atomic import write_text
 from vco_cosim.cosim.config import load_config
+from vco_cosim.jsonutil import json_safe
 
 NAME = "robustness"
 HELP = "ErK x ErC map of stability and peak reduction (Tables 3.2, 3.3, 3.6, 3.7)"
+EXIT_UNSTABLE = 3
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -73,6 +80,8 @@ def write_map(rmap: RobustnessMap, out: Path, config: Path) -> None:
         "notes": rmap.notes,
         "controller_kind": rmap.controller_kind,
         "open_loop_peaks_hz": rmap.peaks_hz,
+        "nominal": json_safe(rmap.nominal),
+        "unstable_cells_pct": [list(cell) for cell in rmap.unstable_cells()],
     }
     _write_text(out / "robustness.json", json.dumps(meta, indent=2) + "\n")
     plot_robustness_map(
@@ -101,4 +110,15 @@ def run(args: argparse.Namespace) -> int:
     write_map(rmap, args.out, args.config)
     print(f"{args.out}: {rmap.method} ({'; '.join(rmap.notes)})")
     print(rmap.table.to_string(index=False, float_format=lambda v: f"{v:.6g}"))
+    unstable = rmap.unstable_cells()
+    print(f"{len(unstable)} of {len(rmap.table)} cells unstable (no reduction)")
+    nominal = rmap.nominal
+    if nominal and not nominal["stable"]:
+        print(
+            f"vco-cosim robustness: error: {args.config}: the nominal cell (ErK"
+            f" {nominal['erk_pct']:g} %, ErC {nominal['erc_pct']:g} %) is unstable;"
+            f" map written to {args.out}",
+            file=sys.stderr,
+        )
+        return EXIT_UNSTABLE
     return 0
