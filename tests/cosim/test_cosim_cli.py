@@ -190,3 +190,91 @@ def test_adaptive_run_writes_its_theta_history(fmus, tmp_path) -> None:
     last = hist.iloc[-1][[f"theta_next_{i}" for i in range(4)]].to_numpy(dtype=float)
     assert summary["theta_final"] == pytest.approx(list(last), abs=0.0)
     assert np.any(last != 0.0)
+
+
+# --- the record streamed to disk ------------------------------------------------------------
+
+
+def test_parquet_record_holds_the_csv_record(fmus, tmp_path: Path) -> None:
+    cfg = write(tmp_path, rco(0.3))
+    for fmt in ("csv", "parquet"):
+        out = tmp_path / fmt
+        assert main(["run", str(cfg), "--out", str(out), "--format", fmt, "--no-plots"]) == 0
+    csv = pd.read_csv(tmp_path / "csv" / "timeseries.csv")
+    parquet = pd.read_parquet(tmp_path / "parquet" / "timeseries.parquet")
+    pd.testing.assert_frame_equal(parquet, csv, check_exact=True)
+    assert sorted(p.name for p in (tmp_path / "parquet").iterdir()) == [
+        "summary.json",
+        "timeseries.parquet",
+    ]
+
+
+def test_a_record_larger_than_the_disk_is_refused_up_front(fmus, tmp_path, capsys) -> None:
+    """duration = 1e6 s: 2e10 rows; one line naming size, free space and the remedies."""
+    out = tmp_path / "out"
+    cfg = write(tmp_path, rco(1e6))
+    assert main(["run", str(cfg), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "20,000,000,000 steps needs about" in err
+    assert "free" in err and "--format parquet" in err and "larger step" in err
+    assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["rig.toml"]
+
+
+def test_free_space_decides_and_parquet_is_not_suggested_twice(
+    fmus, tmp_path, capsys, monkeypatch
+) -> None:
+    from vco_cosim.commands import run as run_command
+
+    monkeypatch.setattr(run_command, "_free_bytes", lambda out: 10_000)
+    cfg = write(tmp_path, rco(0.05))
+    assert main(["run", str(cfg), "--out", str(tmp_path / "o"), "--format", "parquet"]) == 2
+    err = capsys.readouterr().err
+    assert "1e+04 B free" in err or "10 kB free" in err
+    assert "--format parquet" not in err and not (tmp_path / "o").exists()
+
+
+def test_a_large_record_is_announced_before_the_run(fmus, tmp_path, capsys, monkeypatch) -> None:
+    from vco_cosim.commands import run as run_command
+
+    monkeypatch.setattr(run_command, "ANNOUNCE_BYTES", 1000)
+    cfg = write(tmp_path, rco(0.05))
+    assert main(["run", str(cfg), "--out", str(tmp_path / "o"), "--no-plots"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "the record of 1,000 steps will take about 169 kB (csv)" in err[0]
+
+
+@pytest.mark.parametrize("fmt", ["csv", "parquet"])
+def test_interrupt_during_the_run_leaves_nothing(fmus, tmp_path, capsys, monkeypatch, fmt) -> None:
+    """Ctrl-C while the record streams: no output folder, no hidden temporary, old one kept."""
+    from vco_cosim.cosim import record
+
+    out = tmp_path / "out"
+    cfg = write(tmp_path, rco(0.5))
+    assert main(["run", str(cfg), "--out", str(out), "--no-plots"]) == 0
+    before = (out / "summary.json").read_text()
+    calls = []
+    add = record.RecordStats.add
+
+    def interrupted(self, k0, k1, arrays):
+        calls.append(k0)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        add(self, k0, k1, arrays)
+
+    monkeypatch.setattr(record.RecordStats, "add", interrupted)
+    assert main(["run", str(cfg), "--out", str(out), "--format", fmt]) == 130
+    assert len(calls) == 3 and (out / "summary.json").read_text() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "rig.toml"]
+
+
+def test_a_growing_run_is_unstable_with_its_whole_record(fmus, tmp_path, capsys) -> None:
+    """gain_scale = -1: L grows ~100x per interval but stays below the bound."""
+    body = rco(0.2, controller='kind = "lqr"\ngain_scale = -1.0')
+    out = tmp_path / "out"
+    assert main(["run", str(write(tmp_path, body)), "--out", str(out)]) == 3
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "sustained growth of L (3.57)" in err
+    s = json.loads((out / "summary.json").read_text())
+    df = pd.read_csv(out / "timeseries.csv")
+    assert s["stable"] is False and len(df) == s["steps"] == 4000
+    assert np.all(np.abs(df["acceleration_true"]) < 1e6)  # below the divergence bound

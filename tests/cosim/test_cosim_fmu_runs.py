@@ -159,3 +159,34 @@ def test_compiled_loop_is_cached_by_source_hash(fmus, tmp_path, monkeypatch) -> 
         assert len(built) == 1
     finally:
         fastpath.load_library.cache_clear()
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_a_nan_command_stops_either_loop_alike(fmus, fast) -> None:
+    """The compiled loop checks u as the Python loop does (and F, after the actuator)."""
+    from cosim_helpers import LinearController
+
+    if fast and fastpath.load_library() is None:
+        pytest.skip("no C compiler")
+    ctrl = LinearController([[0.5]], [[1.0]], [[1.0]], [[np.nan]], H)
+    cfg = config({"structure": {"preset": "rco"}}, duration=0.05)
+    with build_rig(cfg) as rig:
+        res = simulate(rig, ctrl, fast_path=fast)
+    assert res.fast_path is fast and not res.stable and len(res.data) == 1
+    assert "control (coil command) turned NaN/inf at t = 0 s" in res.message
+    assert np.isnan(res.data["control"].iloc[0]) and np.isnan(res.data["force"].iloc[0])
+
+
+def test_a_chunked_fast_run_is_the_python_run(fmus) -> None:
+    """Longer than one chunk (4000 steps), white noise + sensor noise generated per chunk:
+    both loops write the same record."""
+    if fastpath.load_library() is None:
+        pytest.skip("no C compiler")
+    cfg = lqr_config(duration=0.45)
+    with build_rig(cfg) as rig:
+        ctrl = design_from_config(cfg, rig)
+        fast, slow = simulate(rig, ctrl, fast_path=True), simulate(rig, ctrl, fast_path=False)
+    assert fast.fast_path and not slow.fast_path and len(fast.data) == 9000
+    for column in fast.data.columns:
+        a, b = fast.data[column].to_numpy(), slow.data[column].to_numpy()
+        assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b)), column

@@ -9,6 +9,7 @@ from cosim_helpers import LinearController, damping_controller, max_rel_error, r
 from scipy.linalg import expm
 
 from vco_cosim.cosim.master import performance_index, simulate
+from vco_cosim.cosim.record import CsvSink, ParquetSink
 from vco_cosim.cosim.rig import Rig
 from vco_cosim.cosim.signals import DisturbanceSpec
 from vco_cosim.errors import SimulationError
@@ -190,3 +191,76 @@ def test_index_l_per_1000_samples() -> None:
     assert len(L) == 2
     assert L[0] == pytest.approx(np.sum(y[:1000] ** 2) / 20000.0)
     assert L[1] == pytest.approx(np.sum(y[1000:2000] ** 2) / 20000.0)
+
+
+# --- divergence of any signal, growth, and the record handed to a sink ---------------------
+
+WHITE = DisturbanceSpec(kind="white-noise")
+
+
+class NanCommand:
+    """A controller whose command turns NaN at its 11th step (t = 0.5 ms)."""
+
+    sample_time = H
+
+    def reset(self) -> None:
+        self.k = 0
+
+    def step(self, y: float) -> float:
+        self.k += 1
+        return float("nan") if self.k == 11 else 0.0
+
+
+def test_a_nan_command_stops_the_run_and_is_named() -> None:
+    res = simulate(coupled(disturbance=WHITE), NanCommand())
+    assert not res.stable and len(res.data) == 11 and res.steps == 10
+    assert "control (coil command) turned NaN/inf at t = 0.0005 s" in res.message
+    assert np.isnan(res.data["control"].iloc[-1]) and np.isfinite(res.data["control"].iloc[-2])
+
+
+def test_a_nan_actuator_force_stops_the_run_and_is_named() -> None:
+    rig = coupled(disturbance=WHITE)
+    rig.actuator_parameters = {"k0": np.nan}
+    res = simulate(rig, None)
+    assert not res.stable and len(res.data) == 1
+    assert "actuator force turned NaN/inf at t = 0 s" in res.message
+
+
+def test_sustained_growth_below_the_bound_is_unstable_and_keeps_the_whole_record() -> None:
+    """Negative damping: L grows ~36x per 1000 samples, far from the bound of 1e250."""
+    rig = coupled(disturbance=WHITE, divergence_bound=1e250)
+    res = simulate(rig, damping_controller(H, gain=-1.0), duration=0.4)
+    assert not res.stable and len(res.data) == 8000 and res.steps == 8000
+    assert "sustained growth of L (3.57)" in res.message and "completed" in res.message
+    assert res.summary()["stable"] is False
+    assert simulate(coupled(disturbance=WHITE), damping_controller(H), duration=0.4).stable
+
+
+def test_an_fmu_error_after_growth_is_a_divergence_with_its_record() -> None:
+    rig = coupled(disturbance=WHITE, divergence_bound=1e250)
+    rig.structure.fail_at = 0.26
+    res = simulate(rig, damping_controller(H, gain=-1.0), duration=0.4)
+    assert not res.stable and res.steps == len(res.data) - 1
+    assert abs(res.steps * H - 0.26) <= H
+    assert "fmi2DoStep" in res.message and "grew" in res.message and "at t = 0.26" in res.message
+
+
+def test_streamed_record_is_the_in_memory_record(tmp_path) -> None:
+    rig = coupled(disturbance=WHITE)
+    kept = simulate(rig, damping_controller(H), duration=0.3, noise_std=0.1)
+    sink = CsvSink(tmp_path / "t.csv")
+    streamed = simulate(rig, damping_controller(H), duration=0.3, noise_std=0.1, sink=sink)
+    assert streamed.data is None and sink.closed
+    assert (tmp_path / "t.csv").read_text() == kept.data.to_csv(index=False)
+    s_kept, s_streamed = kept.summary(), streamed.summary()
+    for key in ("rms_acceleration", "rms_control", "L", "stable", "steps", "message"):
+        assert s_streamed[key] == s_kept[key], key
+
+
+def test_an_error_in_the_run_aborts_the_sink(tmp_path) -> None:
+    rig = coupled(disturbance=SINE)
+    rig.structure.fail_at = 0.01
+    path = tmp_path / "t.parquet"
+    with pytest.raises(SimulationError):
+        simulate(rig, None, sink=ParquetSink(path))
+    assert not path.exists()

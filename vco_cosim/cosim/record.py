@@ -81,9 +81,9 @@ class _BufferedFileSink:
         self.closed = False
 
     def append(self, k0: int, k1: int, arrays: Arrays) -> None:
-        if k0 != self.rows:
-            raise ValueError(f"{self.path.name}: rows {k0}..{k1} do not follow row {self.rows}")
         try:
+            if k0 != self.rows:
+                raise ValueError(f"{self.path.name}: rows {k0}..{k1} do not follow {self.rows}")
             # a copy: the master reuses its chunk buffers
             block = {c: np.array(arrays[c], dtype=float) for c in COLUMNS}
             self._parts.append(pd.DataFrame(block, columns=COLUMNS))
@@ -365,14 +365,21 @@ def sustained_growth(
         ``factor`` in all): an exponential, not a power law. The ring-up of a resonance
         from rest (amplitude ~ t, energy per interval ~ i^3 - (i-1)^3) has the ratios
         (3i^2 + 3i + 1) / (3i^2 - 3i + 1) < 10^(1/i), so never qualifies;
-    (b) the last energy is ``factor`` times every energy before the window (a new level,
-        not a fluctuation: a stationary response does not beat its own history tenfold;
-        nothing to beat when the window starts at the first interval);
+    (b) the last energy is ``factor`` times every energy before the window, and at least
+        m intervals precede it (so the first interval, from rest, never starts one): a new
+        level, not a fluctuation. A stationary response does not beat its own history
+        tenfold; a lightly damped one rising out of a fade or still ringing up comes
+        closest, which is why the history must be as long as the window (the RCO's
+        acceleration under white noise, thousands of runs: at most 4.8x; its
+        displacement, narrowband without the acceleration's direct feedthrough: 6.2x;
+        tests/cosim/test_record.py);
     (c) the ``drive`` (the disturbance's energy per interval) stayed within ``drive_rise``
         of its value at the window's start: a response that grows because its excitation
         switches on or ramps up is no instability.
 
-    Returns the growth found with the longest window, or None.
+    Returns the growth found with the longest window, or None. Exponential growth by g
+    per interval is found within 2 m + 2 intervals of passing the background, m =
+    ceil(log 10 / log g) (g = 100: 4 intervals; 2: 10; 1.25: 24).
     """
     y = np.asarray(levels, dtype=float)
     d = None if drive is None else np.asarray(drive, dtype=float)
@@ -381,8 +388,8 @@ def sustained_growth(
         return None
     before = np.maximum.accumulate(y)
     found, low = None, math.inf
-    for m in range(1, e + 1):
-        start = e - m
+    for m in range(1, e // 2 + 1):
+        start = e - m  # >= m: the window has at least as much history
         with np.errstate(divide="ignore", invalid="ignore"):
             rise = y[start + 1] / y[start]  # inf/inf (overflowed squares) is no rise
         if not (y[start] > 0 and rise > 1.0):
@@ -390,7 +397,7 @@ def sustained_growth(
         low = min(low, float(rise))
         if low < factor ** (1.0 / m):
             continue
-        if start > 0 and y[e] < factor * before[start - 1]:
+        if y[e] < factor * before[start - 1]:
             continue
         if d is not None and d.size > e and np.max(d[start : e + 1]) > drive_rise * d[start]:
             continue
