@@ -28,8 +28,10 @@ import pandas as pd
 from vco_cosim.cosim.signals import RECORD_SIGNALS
 
 COLUMNS = ("time", *RECORD_SIGNALS)
-#: rows per write of the file sinks (and per Parquet row group): ~8 MB of float64
+#: rows per Parquet row group (~8 MB of float64)
 WRITE_ROWS = 131072
+#: rows per CSV write: formatting holds ~600 bytes a row in Python objects meanwhile
+CSV_WRITE_ROWS = 16384
 #: columns of the run plots, kept as a min/max envelope
 ENVELOPE_COLUMNS = ("acceleration", "acceleration_true", "control", "force")
 #: envelope bins: more than the pixel columns of a run plot (880 at 8 in and 110 dpi)
@@ -71,7 +73,9 @@ class MemorySink:
 
 
 class _BufferedFileSink:
-    """A file written in buffers of :data:`WRITE_ROWS` rows; removed again by :meth:`abort`."""
+    """A file written in buffers of ``write_rows`` rows; removed again by :meth:`abort`."""
+
+    write_rows = WRITE_ROWS
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
@@ -89,7 +93,7 @@ class _BufferedFileSink:
             self._parts.append(pd.DataFrame(block, columns=COLUMNS))
             self._buffered += k1 - k0
             self.rows = k1
-            if self._buffered >= WRITE_ROWS:
+            if self._buffered >= self.write_rows:
                 self._flush()
         except BaseException:
             self.abort()
@@ -146,6 +150,8 @@ class CsvSink(_BufferedFileSink):
     Written with ``repr`` row by row rather than pandas' writer: the same text, ~1.6x
     faster, and CSV formatting is what a long run spends most of its time on.
     """
+
+    write_rows = CSV_WRITE_ROWS
 
     def __init__(self, path: str | Path) -> None:
         super().__init__(path)
