@@ -252,3 +252,41 @@ def test_cli_with_controller_json_and_bad_errors(tmp_path: Path, capsys) -> None
     assert "-100 %" in capsys.readouterr().err
     with pytest.raises(ConfigError, match="erc"):
         robustness_map(load_config(cfg), [0.0], [])
+
+
+def test_unstable_cells_are_marked_and_only_an_unstable_nominal_cell_fails(tmp_path, capsys):
+    """gain_scale 15: ErK +-75 % and ErC -75 % cells go unstable, the nominal one does not
+    (exit 0); gain_scale 1000: the nominal cell is unstable (exit 3). No reduction is
+    reported for an unstable cell, in the CSV, the JSON and the heat map."""
+    text = (EXAMPLES / "rco_lqr.toml").read_text()
+    args = ["--erk", "-75", "0", "75", "--erc", "-75", "0", "75", "--no-progress"]
+    codes = {}
+    for gain in (15.0, 1000.0):
+        cfg = tmp_path / f"g{gain:g}.toml"
+        cfg.write_text(text + f"gain_scale = {gain}\n")  # the last section is [controller]
+        out = tmp_path / f"rob{gain:g}"
+        codes[gain] = main(["robustness", str(cfg), "--out", str(out), *args])
+        table = pd.read_csv(out / "robustness.csv")
+        meta = json.loads((out / "robustness.json").read_text())
+        unstable = table[~table["stable"]]
+        assert unstable["spectral_radius"].ge(1.0).all()
+        assert unstable.filter(like="reduction_db@").isna().all().all()
+        assert table[table["stable"]].filter(like="reduction_db@").notna().all().all()
+        assert sorted(map(tuple, meta["unstable_cells_pct"])) == sorted(
+            zip(unstable["erk_pct"], unstable["erc_pct"], strict=True)
+        )
+        assert meta["nominal"]["erk_pct"] == 0.0 and meta["nominal"]["erc_pct"] == 0.0
+    err = capsys.readouterr().err
+    assert codes == {15.0: 0, 1000.0: 3}
+    assert err.count("\n") == 1 and "nominal cell (ErK 0 %, ErC 0 %) is unstable" in err
+    assert 0 < len(pd.read_csv(tmp_path / "rob15" / "robustness.csv").query("~stable")) < 9
+
+
+def test_simulated_cells_of_a_diverging_loop_have_no_reduction() -> None:
+    """--method simulate: an unstable cell's run diverges; no H1 estimate is taken of it."""
+    cfg = _cfg(controller={"gain_scale": 10.0}, simulation={"duration": 1.0})
+    rmap = robustness_map(cfg, [0.0, 2.0], [0.0], method="simulate")
+    by_erk = rmap.table.set_index("erk_pct")
+    assert bool(by_erk.loc[0.0, "stable"]) and not bool(by_erk.loc[200.0, "stable"])
+    assert np.isnan(by_erk.loc[200.0, rmap.reduction_columns()[0]])
+    assert rmap.nominal["stable"] is True

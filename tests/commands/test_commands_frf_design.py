@@ -132,3 +132,43 @@ def test_frf_of_a_time_varying_rig_needs_the_estimate(tmp_path, capsys):
     assert "no exact FRF" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
     shutil.rmtree(tmp_path / "o", ignore_errors=True)
+
+
+def _scaled(tmp_path: Path, gain: float, duration: float | None = None) -> Path:
+    text = (EXAMPLES / "rco_lqr.toml").read_text() + f"gain_scale = {gain}\n"  # [controller]
+    if duration is not None:
+        text = text.replace("duration = 2.0 ", f"duration = {duration} ")
+    path = tmp_path / f"gain{gain:g}.toml"
+    path.write_text(text)
+    return path
+
+
+def test_frf_of_an_unstable_loop_reports_no_reduction(tmp_path, capsys):
+    """gain_scale = 1000: the sampled closed loop has spectral radius 1.59; before, frf
+    exited 0 with a -80.5 dB 'reduction'."""
+    out = tmp_path / "frf"
+    assert (
+        main(["frf", str(_scaled(tmp_path, 1000.0)), "--out", str(out), "--method", "exact"]) == 3
+    )
+    std = capsys.readouterr()
+    assert std.err.count("\n") == 1 and "closed loop unstable, no reduction" in std.err
+    assert "spectral radius of the sampled closed loop 1.5" in std.err
+    assert "unstable" in std.out and "-80" not in std.out
+    peaks = _peaks(out)
+    assert len(peaks) == 1 and not peaks.stable[0] and np.isnan(peaks.reduction_db[0])
+    assert pd.read_csv(out / "frf.csv").closed_db.isna().all()
+    assert main(["frf", str(EXAMPLES / "rco_lqr.toml"), "--out", str(out), "--no-estimate"]) == 0
+    assert bool(_peaks(out).stable[0])
+
+
+def test_frf_estimate_of_a_growing_loop_reports_no_reduction(tmp_path, capsys):
+    """gain_scale = -1, 0.2 s: L grows ~100x per interval below the divergence bound; the
+    estimate used to report -19.7 dB or an amplification."""
+    out = tmp_path / "frf"
+    cfg = _scaled(tmp_path, -1.0, duration=0.2)
+    assert main(["frf", str(cfg), "--out", str(out), "--method", "estimate"]) == 3
+    err = capsys.readouterr().err
+    assert "closed loop unstable" in err and "sustained growth of L (3.57)" in err
+    peaks = _peaks(out)
+    assert not peaks.stable[0] and np.isnan(peaks.reduction_db[0])
+    assert pd.read_csv(out / "frf_estimate.csv").closed_db.isna().all()

@@ -190,3 +190,29 @@ def test_a_chunked_fast_run_is_the_python_run(fmus) -> None:
     for column in fast.data.columns:
         a, b = fast.data[column].to_numpy(), slow.data[column].to_numpy()
         assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b)), column
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["none", "lqr"])
+def test_stable_runs_are_never_called_growing(fmus, kind) -> None:
+    """The RCO under white noise, open loop (0.4 % damping: the most fluctuating L) and
+    LQR, 30 seeds of 5 s: every run is stable, and the growth rule asked at the end of
+    every shorter run (3 to 100 intervals) never fires."""
+    from vco_cosim.cosim.record import sustained_growth
+
+    cfg = config(
+        {"structure": {"preset": "rco"}},
+        duration=5.0,
+        disturbance={"kind": "white-noise"},
+        controller={"kind": kind},
+    )
+    with build_rig(cfg) as rig:
+        ctrl = design_from_config(cfg, rig)
+        for seed in range(30):
+            res = simulate(rig, ctrl, seed=seed)
+            assert res.stable, (seed, res.message)
+            levels = res.stats.energies("acceleration")
+            drive = res.stats.energies("disturbance")
+            assert levels.size == 100
+            for end in range(3, levels.size + 1):
+                assert sustained_growth(levels[:end], drive[:end]) is None, (seed, end)
