@@ -112,14 +112,14 @@ def run_adaptive_fmu(
         raise SimulationError("run_adaptive_fmu needs FMI CS slaves and the compiled loop")
     s_c, a_c = _c_slaves(rig, handles, fastpath)
     state = fastpath.LinearState(*controller.linear_matrices())
-    c_rec = fastpath.record_struct(rec)
     k = 0
     while k < n:
         steps = min(controller.samples_to_switch, n - k)
         _load(state, controller)
-        status, k_stop, _, _ = fastpath.run_chunk(
-            lib, s_c, a_c, state, dist, noise, h, k, k + steps, rig.divergence_bound,
-            rig.coupling_flags(), c_rec,
+        c_rec = fastpath.record_struct({name: col[k : k + steps] for name, col in rec.items()})
+        status, k_stop, _, _ = fastpath.run_chunk(  # its arrays hold this interval only
+            lib, s_c, a_c, state, dist[k : k + steps + 1], noise[k : k + steps], h, k,
+            k + steps, rig.divergence_bound, rig.coupling_flags(), c_rec,
         )  # fmt: skip
         if status == fastpath.DIVERGED:
             return _frame(h, dist, rec, k_stop + 1)
