@@ -235,26 +235,38 @@ def estimated_bytes(n_rows: int, fmt: str) -> int:
 
 class _Intervals:
     """Per-interval energy sum(y^2) of one signal over complete intervals of ``size``
-    samples, up to its first non-finite sample (a diverged run's record ends in them)."""
+    samples, and its RMS, up to its first non-finite sample (the master stops at the first
+    NaN/inf, so that is every finite sample of its record)."""
 
     def __init__(self, size: int) -> None:
         self.size = size
         self.sums: list[np.ndarray] = []
-        self.tail = np.empty(0)
+        self.tail = np.empty(0)  # squares of the samples of the interval not yet complete
+        self.count = 0  # samples taken
         self.ended = False
 
     def add(self, y: np.ndarray) -> None:
+        """Take the next samples ``y``."""
         if self.ended:
             return
-        bad = np.flatnonzero(~np.isfinite(y))
-        if bad.size:
-            y, self.ended = y[: bad[0]], True
+        sq = y * y
         if self.tail.size:
-            y = np.concatenate([self.tail, y])
-        m = y.size // self.size
+            sq = np.concatenate([self.tail, sq])
+        m = sq.size // self.size
+        # np.add.reduce is np.sum without its wrapper (the same sums, bit for bit)
+        sums = np.add.reduce(sq[: m * self.size].reshape(m, self.size), axis=1)
+        rest = sq[m * self.size :]
+        if not math.isfinite(sums.sum() + (rest.sum() if rest.size else 0.0)):
+            bad = np.flatnonzero(~np.isfinite(y))  # else finite samples whose squares overflow
+            if bad.size:
+                self.ended = True
+                keep = sq.size - y.size + int(bad[0])
+                sq, m = sq[:keep], keep // self.size
+                sums = sums[:m]
+        self.count += sq.size - self.tail.size
         if m:
-            self.sums.append(np.sum(y[: m * self.size].reshape(m, self.size) ** 2, axis=1))
-        self.tail = y[m * self.size :].copy()
+            self.sums.append(sums)
+        self.tail = sq[m * self.size :].copy()
 
     def complete(self) -> np.ndarray:
         return np.concatenate(self.sums) if self.sums else np.empty(0)
@@ -264,8 +276,14 @@ class _Intervals:
         full = self.complete()
         if not self.tail.size:
             return full
-        with np.errstate(over="ignore"):
-            return np.append(full, np.sum(self.tail**2) * self.size / self.tail.size)
+        return np.append(full, np.sum(self.tail) * self.size / self.tail.size)
+
+    def rms(self) -> float:
+        """RMS of the samples taken (NaN if none)."""
+        if not self.count:
+            return math.nan
+        total = sum(float(np.sum(s)) for s in self.sums) + float(np.sum(self.tail))
+        return math.sqrt(total / self.count)
 
 
 class _Envelope:
@@ -273,13 +291,15 @@ class _Envelope:
 
     def __init__(self, n: int, bins: int, columns: Sequence[str]) -> None:
         self.n, self.bins = n, max(min(n, bins), 1)
+        #: first sample of each bin: ceil(b n / bins), b = 0 .. bins
+        self.edges = -(-np.arange(self.bins + 1) * n // self.bins)
         self.lo = {c: np.full(self.bins, np.nan) for c in columns}
         self.hi = {c: np.full(self.bins, np.nan) for c in columns}
 
     def add(self, k0: int, k1: int, arrays: Arrays) -> None:
-        b = np.arange(k0, k1) * self.bins // self.n
-        starts = np.concatenate([[0], np.flatnonzero(np.diff(b)) + 1])
-        ids = b[starts]
+        b0, b1 = k0 * self.bins // self.n, (k1 - 1) * self.bins // self.n
+        ids = np.arange(b0, b1 + 1)
+        starts = np.maximum(self.edges[b0 : b1 + 1] - k0, 0)
         for c, lo in self.lo.items():
             y = np.asarray(arrays[c], dtype=float)
             lo[ids] = np.fmin(lo[ids], np.fmin.reduceat(y, starts))
@@ -287,7 +307,7 @@ class _Envelope:
 
     def result(self, step: float, rows: int) -> dict[str, np.ndarray]:
         """``time`` (bin centres) and ``<column>_min`` / ``<column>_max`` for bins with data."""
-        edges = -(-np.arange(self.bins + 1) * self.n // self.bins)  # ceil(b n / bins)
+        edges = self.edges
         used = edges[:-1] < rows
         last = np.minimum(edges[1:], rows) - 1
         out = {"time": 0.5 * (edges[:-1] + last)[used] * step}
@@ -298,15 +318,13 @@ class _Envelope:
 
 class RecordStats:
     """Summary figures of a record, accumulated chunk by chunk in constant memory (but for
-    one number per interval): RMS of each signal over its finite samples, the energy per
+    one number per interval): RMS of each signal up to its first NaN/inf, the energy per
     ``interval`` samples of each signal (index L (3.57) is that of the measured
     acceleration, divided by f_s), and the min/max envelope of the plotted signals."""
 
     def __init__(self, n_steps: int, step: float, interval: int, bins: int = ENVELOPE_BINS):
         self.n_steps, self.step, self.interval = n_steps, step, interval
         self.rows = 0
-        self._sq = dict.fromkeys(RECORD_SIGNALS, 0.0)
-        self._count = dict.fromkeys(RECORD_SIGNALS, 0)
         self._intervals = {c: _Intervals(interval) for c in RECORD_SIGNALS}
         self._envelope = _Envelope(n_steps, bins, ENVELOPE_COLUMNS)
 
@@ -314,20 +332,15 @@ class RecordStats:
         """Take rows k0 .. k1-1 (in order)."""
         if k1 <= k0:
             return
-        with np.errstate(over="ignore"):  # a diverging signal's squares may overflow: inf
-            for c in RECORD_SIGNALS:
-                y = np.asarray(arrays[c], dtype=float)
-                ok = y[np.isfinite(y)]
-                self._sq[c] += float(np.sum(ok * ok))
-                self._count[c] += ok.size
-                self._intervals[c].add(y)
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging signal's squares
+            for c in RECORD_SIGNALS:  # may overflow (inf): no warning
+                self._intervals[c].add(np.asarray(arrays[c], dtype=float))
         self._envelope.add(k0, k1, arrays)
         self.rows = k1
 
     def rms(self, column: str) -> float:
-        """RMS over the finite samples (NaN if none)."""
-        n = self._count[column]
-        return math.sqrt(self._sq[column] / n) if n else math.nan
+        """RMS over the samples before the first non-finite one (NaN if none)."""
+        return self._intervals[column].rms()
 
     def index_L(self) -> np.ndarray:
         """L_i (3.57) of the measured acceleration per complete interval."""
