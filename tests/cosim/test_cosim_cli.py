@@ -207,6 +207,8 @@ def test_parquet_record_holds_the_csv_record(fmus, tmp_path: Path) -> None:
         "summary.json",
         "timeseries.parquet",
     ]
+    summary = json.loads((tmp_path / "parquet" / "summary.json").read_text())
+    assert summary["record_files"] == ["timeseries.parquet"] and summary["record_write_s"] >= 0
 
 
 def test_a_record_larger_than_the_disk_is_refused_up_front(fmus, tmp_path, capsys) -> None:

@@ -110,6 +110,7 @@ def check_record_size(n_rows: int, fmt: str, out: Path) -> int:
 def summary_document(run: RecordedRun, config_path: Path, raw: dict) -> dict:
     """summary.json content: the run's figures plus the configuration echo."""
     doc = dict(run.summary)
+    doc["record_files"] = list(run.files)
     doc["config_file"] = str(config_path)
     doc["config"] = raw
     return json_safe(doc)
