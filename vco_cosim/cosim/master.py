@@ -353,10 +353,12 @@ def _growth(run: _Run, column: str, partial: bool) -> Growth | None:
 
 def _growth_text(run: _Run, column: str, g: Growth) -> str:
     t0 = g.first * L_INTERVAL * run.h
+    how = "past the float range (its squares overflow)" if math.isinf(g.factor) else (
+        f"{g.factor:.3g}x"
+    )  # fmt: skip
     return (
-        f"the {SIGNAL_NAMES[column]} grew {g.factor:.3g}x over the last {g.intervals} "
-        f"interval(s) of {L_INTERVAL} samples (from t = {t0:.6g} s) while the disturbance "
-        "did not"
+        f"the {SIGNAL_NAMES[column]} grew {how} over the last {g.intervals} interval(s) of"
+        f" {L_INTERVAL} samples (from t = {t0:.6g} s) while the disturbance did not"
     )
 
 
