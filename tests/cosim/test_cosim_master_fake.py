@@ -12,7 +12,7 @@ from vco_cosim.cosim.master import performance_index, simulate
 from vco_cosim.cosim.record import CsvSink, ParquetSink
 from vco_cosim.cosim.rig import Rig
 from vco_cosim.cosim.signals import DisturbanceSpec
-from vco_cosim.errors import SimulationError
+from vco_cosim.errors import ConfigError, SimulationError
 
 H = 5e-5
 SINE = DisturbanceSpec(kind="sine", amplitude=1.0, frequency=140.0)
@@ -263,4 +263,11 @@ def test_an_error_in_the_run_aborts_the_sink(tmp_path) -> None:
     path = tmp_path / "t.parquet"
     with pytest.raises(SimulationError):
         simulate(rig, None, sink=ParquetSink(path))
+    assert not path.exists()
+
+
+def test_a_bad_argument_aborts_the_sink_too(tmp_path) -> None:
+    path = tmp_path / "t.csv"
+    with pytest.raises(ConfigError, match="does not divide"):
+        simulate(coupled(disturbance=SINE), None, duration=0.05, step=3e-5, sink=CsvSink(path))
     assert not path.exists()

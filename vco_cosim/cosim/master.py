@@ -250,6 +250,30 @@ def simulate(
     sustained_growth`; without such growth an FMU failure is a SimulationError). A run that
     completes is unstable too if its index L (3.57) shows sustained growth at the end.
     """
+    try:
+        return _simulate(
+            rig, controller, duration, step, disturbance, seed, noise_std, divergence_bound,
+            fast_path, progress, sink,
+        )  # fmt: skip
+    except BaseException:
+        if sink is not None:
+            getattr(sink, "abort", sink.close)()
+        raise
+
+
+def _simulate(
+    rig: Rig,
+    controller: Any | None,
+    duration: float | None,
+    step: float | None,
+    disturbance: Any,
+    seed: int | None,
+    noise_std: float | None,
+    divergence_bound: float | None,
+    fast_path: bool | None,
+    progress: bool,
+    sink: RecordSink | None,
+) -> SimulationResult:
     h = float(rig.step if step is None else step)
     duration = float(rig.duration if duration is None else duration)
     n = steps_of(duration, h)
@@ -286,9 +310,6 @@ def simulate(
         t_close = time.perf_counter()
         run.sink.close()
         run.write_s += time.perf_counter() - t_close
-    except BaseException:
-        getattr(run.sink, "abort", run.sink.close)()
-        raise
     finally:
         if bar is not None:
             bar.close()
