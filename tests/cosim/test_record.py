@@ -235,6 +235,8 @@ def test_growth_needs_history_and_finite_levels() -> None:
     assert sustained_growth([1.0, 1.0, 1e300, np.inf]) is not None  # squares overflowed
     g = sustained_growth([1.0, 1.0, 1e300, np.inf, np.inf, np.inf])
     assert g is not None and g.factor == np.inf and g.intervals == 3 and g.first == 2
+    assert sustained_growth([1.0, np.inf]) is None  # an FMU failing its first steps
+    assert sustained_growth([np.inf]) is None
 
 
 # --- signals generated chunk by chunk ------------------------------------------------------

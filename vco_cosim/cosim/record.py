@@ -396,7 +396,8 @@ def sustained_growth(
         of its value at the window's start: a response that grows because its excitation
         switches on or ramps up is no instability.
 
-    An infinite energy (the squares of finite samples overflowed) is growth too. Returns
+    An infinite energy (the squares of finite samples overflowed) after two finite
+    intervals is growth too. Returns
     the growth found with the longest window, or None. Exponential growth by g
     per interval is found within 2 m + 2 intervals of passing the background, m =
     ceil(log 10 / log g) (g = 100: 4 intervals; 2: 10; 1.25: 24).
@@ -406,9 +407,11 @@ def sustained_growth(
     if np.any(np.isnan(y)):
         return None
     overflowed = np.flatnonzero(np.isposinf(y))
-    if overflowed.size:  # squares past 1.8e308: |y| > 1e154, which no stable loop reaches
-        first = int(overflowed[0])
-        return Growth(y.size - first, math.inf, max(first - 1, 0))
+    if overflowed.size:  # squares past 1.8e308: |y| > 1e154, which no stable loop reaches;
+        first = int(overflowed[0])  # with the history a window needs (not an FMU that
+        if first < 2:  # fails its first steps)
+            return None
+        return Growth(y.size - first, math.inf, first - 1)
     e = y.size - 1
     if e < 1:
         return None
