@@ -6,6 +6,10 @@ ErK and damping error ErC in percent (default -50, -25, 0, 25, 50 each; -50 = -5
 the config's [actuator] stiffness_error, a fraction), each in (-100, 100) % as there. Writes
 DIR/robustness.csv, DIR/robustness.png (heat map) and DIR/robustness.json (method, peaks),
 checked before the map is computed and written whole (:mod:`vco_cosim.outputs`).
+
+Unstable cells are what a map is for: they are marked (``stable`` False, no reduction,
+"unstable" in the heat map) and the command exits 0. It exits 3 when the NOMINAL cell -
+the configuration's own ErK, ErC - is unstable: then the controller fails as designed.
 """
 
 from __future__ import annotations
@@ -23,9 +27,11 @@ from vco_cosim.cosim.config import MAX_ACTUATOR_ERROR, load_config
 from vco_cosim.cosim.isolation import call_isolated, isolation_options
 from vco_cosim.errors import ConfigError
 from vco_cosim.outputs import output_folder
+from vco_cosim.jsonutil import json_safe
 
 NAME = "robustness"
 HELP = "ErK x ErC map of stability and peak reduction (Tables 3.2, 3.3, 3.6, 3.7)"
+EXIT_UNSTABLE = 3
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -80,6 +86,8 @@ def write_map(rmap: RobustnessMap, out: Path, config: Path) -> None:
         "notes": rmap.notes,
         "controller_kind": rmap.controller_kind,
         "open_loop_peaks_hz": rmap.peaks_hz,
+        "nominal": json_safe(rmap.nominal),
+        "unstable_cells_pct": [list(cell) for cell in rmap.unstable_cells()],
     }
     _write_text(out / "robustness.json", json.dumps(meta, indent=2) + "\n")
     plot_robustness_map(
@@ -136,4 +144,15 @@ def run(args: argparse.Namespace) -> int:
         write_map(rmap, tmp, args.config)
     print(f"{args.out}: {rmap.method} ({'; '.join(rmap.notes)})")
     print(rmap.table.to_string(index=False, float_format=lambda v: f"{v:.6g}"))
+    unstable = rmap.unstable_cells()
+    print(f"{len(unstable)} of {len(rmap.table)} cells unstable (no reduction)")
+    nominal = rmap.nominal
+    if nominal and not nominal["stable"]:
+        print(
+            f"vco-cosim robustness: error: {args.config}: the nominal cell (ErK"
+            f" {nominal['erk_pct']:g} %, ErC {nominal['erc_pct']:g} %) is unstable;"
+            f" map written to {args.out}",
+            file=sys.stderr,
+        )
+        return EXIT_UNSTABLE
     return 0
