@@ -26,8 +26,8 @@ from vco_cosim.commands._common import add_overwrite_arguments, config_inputs, o
 from vco_cosim.cosim.config import MAX_ACTUATOR_ERROR, load_config
 from vco_cosim.cosim.isolation import call_isolated, isolation_options
 from vco_cosim.errors import ConfigError
-from vco_cosim.outputs import output_folder
 from vco_cosim.jsonutil import json_safe
+from vco_cosim.outputs import output_folder
 
 NAME = "robustness"
 HELP = "ErK x ErC map of stability and peak reduction (Tables 3.2, 3.3, 3.6, 3.7)"

@@ -12,9 +12,10 @@ The record is streamed to its file while the run goes (memory does not grow with
 duration), into a temporary folder beside DIR that is renamed into place at the end, so an
 error, Ctrl-C or SIGTERM never leaves a half-written DIR; DIR is checked before the run
 (:mod:`vco_cosim.outputs`: an existing DIR must be a previous `run` output, or
-``--overwrite``). The FMUs run in a supervised worker process (:mod:`vco_cosim.cosim.isolation`)
-that streams the record into the temporary folder. A record estimated above 1 GB is announced on stderr
-before the run; one larger than the free space of DIR's file system is refused up front.
+``--overwrite``). The FMUs run in a supervised worker process
+(:mod:`vco_cosim.cosim.isolation`) that streams the record into the temporary folder. A
+record estimated above 1 GB is announced on stderr before the run; one larger than the free
+space of DIR's file system is refused up front.
 The plots of a long run show the min/max envelope of each signal per pixel column. A run
 that diverges (or whose L grows without end) keeps its record, says ``"stable": false``
 and exits with status 3.
@@ -97,9 +98,10 @@ def _free_bytes(out: Path) -> int:
     return shutil.disk_usage(here).free
 
 
-def check_record_size(n_rows: int, fmt: str, out: Path) -> int:
-    """Refuse a record larger than the free space at ``out``; announce a large one."""
-    need, free = estimated_bytes(n_rows, fmt), _free_bytes(out)
+def check_record_size(n_rows: int, fmt: str, out: Path, where: Path | None = None) -> int:
+    """Refuse a record larger than the free space at ``where`` (default ``out``, the name the
+    messages show); announce a large one."""
+    need, free = estimated_bytes(n_rows, fmt), _free_bytes(out if where is None else where)
     if need > free:
         hint = "--format parquet (about " + _size(estimated_bytes(n_rows, "parquet")) + "), "
         raise ConfigError(
@@ -209,8 +211,8 @@ def run(args: argparse.Namespace) -> int:
         controller = load_controller(args.controller)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     inputs = [*config_inputs(cfg, args.config), args.controller]
-    check_record_size(cfg.n_steps, args.format, args.out)
     with output_folder(args.out, NAME, inputs=inputs, overwrite=overwrite_allowed(args)) as tmp:
+        check_record_size(cfg.n_steps, args.format, args.out, where=tmp)
         recorded = write_results(
             args.config, cfg, controller, tmp, args.format, not args.no_plots, progress
         )
