@@ -228,7 +228,7 @@ def test_unwritable_location_fails_before_the_simulation(
     def refuse(*args: object, **kwargs: object) -> str:
         raise PermissionError(errno.EACCES, "Permission denied")
 
-    monkeypatch.setattr("vco_cosim.commands.run.run_config", _must_not_compute)
+    monkeypatch.setattr("vco_cosim.commands.run.record_run", _must_not_compute)
     monkeypatch.setattr("vco_cosim.commands.frf.frf_study", _must_not_compute)
     monkeypatch.setattr(outputs.tempfile, "mkdtemp", refuse)
     monkeypatch.setattr(outputs.tempfile, "mkstemp", refuse)
@@ -245,7 +245,7 @@ def test_unwritable_location_fails_before_the_simulation(
 def test_read_only_parent_fails_before_the_simulation(
     box: Sandbox, capsys, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr("vco_cosim.commands.run.run_config", _must_not_compute)
+    monkeypatch.setattr("vco_cosim.commands.run.record_run", _must_not_compute)
     ro = box.root / "ro"
     ro.mkdir()
     ro.chmod(0o500)

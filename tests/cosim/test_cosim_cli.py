@@ -255,6 +255,7 @@ def test_parquet_record_holds_the_csv_record(fmus, tmp_path: Path) -> None:
     parquet = pd.read_parquet(tmp_path / "parquet" / "timeseries.parquet")
     pd.testing.assert_frame_equal(parquet, csv, check_exact=True)
     assert sorted(p.name for p in (tmp_path / "parquet").iterdir()) == [
+        ".vco-cosim-output.json",
         "summary.json",
         "timeseries.parquet",
     ]
@@ -302,7 +303,8 @@ def test_interrupt_during_the_run_leaves_nothing(fmus, tmp_path, capsys, monkeyp
     from vco_cosim.cosim import record
 
     out = tmp_path / "out"
-    cfg = write(tmp_path, rco(0.5))
+    # in-process, so the patched RecordStats raises here (a worker's Ctrl-C: tests/test_cli.py)
+    cfg = write(tmp_path, rco(0.5, extra="isolate = false"))
     assert main(["run", str(cfg), "--out", str(out), "--no-plots"]) == 0
     before = (out / "summary.json").read_text()
     calls = []
