@@ -7,7 +7,7 @@ import pytest
 from kleinman_ref import lqr_kleinman
 
 from vco_cosim.control.lqr import lqr_gain
-from vco_cosim.control.riccati import RESIDUAL_TOL, riccati_residual
+from vco_cosim.control.riccati import BACKWARD_TOL, riccati_residual
 from vco_cosim.vco import VCOParams, design_plant
 
 Q_MANUAL = np.array([1.0, 1.0, 1.5, 1.0])
@@ -44,7 +44,7 @@ def test_riccati_residual_and_poles_in_original_coordinates() -> None:
     plant = design_plant()
     sol = lqr_gain(plant, Q_MANUAL, R_MANUAL)
     qm, rm = np.diag(Q_MANUAL), np.array([[R_MANUAL]])
-    assert riccati_residual(plant.A, plant.B2, qm, rm, sol.P) < RESIDUAL_TOL
+    assert riccati_residual(plant.A, plant.B2, qm, rm, sol.P) < BACKWARD_TOL
     assert np.all(np.linalg.eigvalsh(sol.P) > 0)
     np.testing.assert_allclose(sol.K, -plant.B2.T @ sol.P / R_MANUAL, rtol=1e-12)
     ev = np.sort_complex(np.linalg.eigvals(plant.A + plant.B2 @ sol.K))
@@ -60,7 +60,7 @@ def test_residual_check_detects_a_wrong_small_gain() -> None:
     bad[1, :] *= 1 + 1e-4
     bad[:, 1] *= 1 + 1e-4
     res = riccati_residual(plant.A, plant.B2, np.diag(Q_MANUAL), np.array([[R_MANUAL]]), bad)
-    assert res > 100 * RESIDUAL_TOL
+    assert res > 100 * BACKWARD_TOL
 
 
 def test_other_vco_also_verified() -> None:

@@ -9,9 +9,17 @@ import pytest
 import rig_model as rm
 import scipy.linalg as sla
 import scipy.signal as ss
+from surface_ref import surface_reference
 from test_hinf import TS, sdof_rig
 
-from vco_cosim.control.smc import SMC_NOISE_RATIO, TABLE_3_4, SMCController, design_smc
+from vco_cosim.control.riccati import BACKWARD_TOL, UNIT_ROUNDOFF
+from vco_cosim.control.smc import (
+    SMC_NOISE_RATIO,
+    TABLE_3_4,
+    SMCController,
+    design_smc,
+    reduced_problem,
+)
 from vco_cosim.errors import DesignError
 from vco_cosim.vco import ActuatorParams, VCOParams, design_plant
 
@@ -37,6 +45,57 @@ def test_surface_from_transformed_system(smc) -> None:
     ah = az[:3, :3] - a12 @ q12.T / q22
     acl = ah - a12 @ a12.T @ smc.surface.P / q22
     assert np.all(np.linalg.eigvals(acl).real < 0)  # sliding dynamics (3.33), (3.35)
+
+
+#: Unstructured condition number of (3.36) with Table 3.4 in the solver's coordinates
+#: (slowest sliding pole 2.5e-5 rad/s against the 3.7e5 rad/s pair): entries of P may carry
+#: up to ~KAPPA u of relative error from rounding alone.
+KAPPA_3_36 = 1e10
+
+
+def test_surface_matches_60_digit_reference(smc) -> None:
+    """S of (3.37) against Newton-Kleinman in 60 digits on T A T^-1, T' W T formed in decimals.
+
+    Normwise S is set by its well-determined entries (S3 = Q22 + mu S_z1[2], S2): measured
+    3e-13, bound 1e3 u x ||S||-scale terms -> 1e-9.  S0 = -S1 (the x0 - xv coefficient) carry
+    the conditioning of P: measured 1e-8, bound 100 KAPPA u = 1e-4.
+    """
+    plant = design_plant(ACT, VCO)
+    red = reduced_problem(plant, TABLE_3_4["W"])
+    k_start = (red.A12.T @ smc.surface.P / red.Q22)[0]
+    ref = np.array(surface_reference(ACT, VCO, TABLE_3_4["W"], k_start))
+    s = smc.surface.S[0]
+    assert np.linalg.norm(s - ref) <= 1e-9 * np.linalg.norm(ref)
+    np.testing.assert_allclose(s, ref, rtol=100 * KAPPA_3_36 * UNIT_ROUNDOFF, atol=0.0)
+
+
+def test_surface_backward_error_and_sliding_poles(smc) -> None:
+    """The solve is accepted by its backward error; the sliding motion of the S the law uses
+    is the 60 kHz pair (damping 0.5 s^-1) and the slow x0 pole -2.46e-5 s^-1, all stable."""
+    assert smc.surface.backward_error < BACKWARD_TOL
+    assert smc.meta["surface_backward_error_3_36"] == smc.surface.backward_error
+    poles = np.sort_complex(smc.surface.sliding_poles)
+    assert np.all(poles.real < 0)
+    fast, slow = poles[np.abs(poles.imag) > 0], poles[poles.imag == 0]
+    np.testing.assert_allclose(np.abs(fast.imag), 3.7417e5, rtol=1e-4)
+    np.testing.assert_allclose(fast.real, -0.5, rtol=1e-6)
+    np.testing.assert_allclose(slow, -2.4618e-5, rtol=1e-4)
+
+
+def test_reduced_blocks_are_the_similarity_without_its_rounding() -> None:
+    """The closed-form blocks of (3.27)-(3.34) equal T A T^-1, T' W T up to the rounding that
+    forming them numerically leaves (|entries| ~1e11: absolute 1e-4 here) -- where the
+    exact value is 0 the closed form is 0."""
+    plant = design_plant(ACT, VCO)
+    t = np.eye(4)
+    t[:3, 3] = -plant.B2[:3, 0] / plant.B2[3, 0]
+    az = t @ plant.A @ np.linalg.inv(t)
+    red = reduced_problem(plant, [1.0, 1.0, 1.0, 1e-10])
+    scale = np.abs(plant.A).max() * np.abs(t).max() ** 2
+    np.testing.assert_allclose(red.A11, az[:3, :3], rtol=0, atol=1e3 * UNIT_ROUNDOFF * scale)
+    np.testing.assert_allclose(red.A12, az[:3, 3:], rtol=0, atol=1e3 * UNIT_ROUNDOFF * scale)
+    assert red.A11[2, 1] == 0.0 and red.A11_hat[2, 2] == 0.0  # k0 cancels; cv = 0
+    assert red.Q11_hat[2, 2] == pytest.approx(1e-10 / red.Q22, rel=1e-15)
 
 
 def test_condition_3_49_evaluated(smc) -> None:

@@ -1,12 +1,20 @@
-"""Continuous algebraic Riccati equations solved in scaled coordinates, checked in original ones.
+"""Continuous algebraic Riccati equations solved, and accepted, where they are well conditioned.
 
 The actuator + VCO plant has entries near 1e11 (DESIGN.md, "Numerics: known traps"); an
 unscaled scipy solve gets the small x0 gain of the LQR (4.16) wrong by 7e-4 relative
-(python-control's lqr by 56 %). A diagonal similarity x = T z (powers of two from balancing
-the Hamiltonian, so exact in floating point) brings the problem near unit scale before
-scipy.linalg.solve_continuous_are, Newton-Kleinman steps refine it (gains then agree
-with a 50-digit reference to ~1e-10), and the solution is mapped back and verified in
-original coordinates (entrywise residual, closed-loop eigenvalues against the scaled ones).
+(python-control's lqr by 56 %), and a residual taken in those coordinates says little: its
+entries mix terms of 1e-16 ... 1e5, so what one CPU's rounding leaves of them is another
+CPU's failure.  Here every solve runs in coordinates chosen by the problem:
+
+1. time tau = omega t (omega a power of two near the Hamiltonian's spectral radius),
+   inputs v = s_u v~ with R~ = s_u R s_u of unit diagonal, states x = T z (T diagonal,
+   powers of two: the state part of the balanced Hamiltonian);
+2. scipy.linalg.solve_continuous_are there, Newton-Kleinman steps while they help;
+3. T re-chosen so that P~ = T P T has unit diagonal (powers of two again), Newton again.
+
+All scalings are powers of two, so mapping in and out is exact in floating point.  The
+solution is accepted by its normwise backward error in the final coordinates (below), and
+the closed-loop eigenvalues are certified stable beyond their own rounding error.
 """
 
 from __future__ import annotations
@@ -19,91 +27,149 @@ from numpy.typing import NDArray
 
 from vco_cosim.errors import DesignError
 
-#: Largest accepted entrywise relative residual (:func:`riccati_residual`); unscaled solves
-#: of the VCO problems give 2e-6 ... 4e-3, the scaled ones <= 4e-10.
-RESIDUAL_TOL = 1e-8
-#: Largest accepted relative mismatch of closed-loop eigenvalues (original vs scaled).
-EIG_TOL = 1e-7
+Array = NDArray[np.float64]
+
+#: Unit roundoff of IEEE-754 double precision.
+UNIT_ROUNDOFF = float(np.finfo(float).eps) / 2.0
+
+#: Largest accepted normwise backward error of a Riccati solution (:func:`backward_error`).
+#: Derivation: the Schur method plus Newton refinement is backward stable, so in coordinates
+#: where A, G, Q and P are of unit scale it leaves eta = O(n u) (u = 1.1e-16; measured
+#: 1e-16 ... 4e-16 for every Riccati problem of the design kinds, including the (3.36)
+#: problem of Table 3.4 whose unstructured condition number is ~1e10, for 1e-13 relative
+#: perturbations of the inputs and under other OpenBLAS kernels).  eta is the relative
+#: change of the data (A, G, Q) of which P is the exact solution, so 1e-12 accepts only P
+#: that are exact for data within 1e-12 of the given ones -- nine decades finer than any
+#: physical parameter is known -- with >= 2500x margin over what double precision gives.
+BACKWARD_TOL = 1e-12
+
+#: Safety factor on the first-order error bound of a computed eigenvalue (:func:`certified_poles`).
+EIG_SAFETY = 100.0
 
 
 @dataclass(frozen=True)
 class CareSolution:
-    """P solving A'P + PA - P B R^-1 B' P + Q = 0, the gain K = -R^-1 B' P, and checks."""
+    """P solving A'P + PA - P B R^-1 B' P + Q = 0, the gain K = -R^-1 B' P, and checks.
 
-    P: NDArray[np.float64]
-    K: NDArray[np.float64]
+    ``residual`` is the normwise backward error (:func:`backward_error`) in the well-conditioned
+    coordinates; ``scaling`` the state scaling T of those coordinates (x = T z, t = tau/omega).
+    """
+
+    P: Array
+    K: Array
     poles: NDArray[np.complex128]
     residual: float
-    scaling: NDArray[np.float64]
+    scaling: Array
+    omega: float = 1.0
 
 
-def state_scaling(
-    A: NDArray[np.float64], B: NDArray[np.float64], Q: NDArray[np.float64], R: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """Diagonal T (as a vector, powers of two): the state part of the balancing of the
-    Hamiltonian [[A, -B R^-1 B'], [-Q, -A']], so T^-1 A T, T^-1 B and T Q T are comparable."""
-    n = A.shape[0]
-    ham = np.block([[A, -B @ np.linalg.solve(R, B.T)], [-Q, -A.T]])
+@dataclass(frozen=True)
+class ScaledCare:
+    """A CARE in scaled coordinates: tau = omega t, x = T z, u = S_u v (all powers of two)."""
+
+    A: Array
+    B: Array
+    Q: Array
+    R: Array
+    omega: float
+    t: Array
+    s_u: Array
+
+    def solution_to_original(self, p_s: Array) -> Array:
+        """P = T^-1 P~ T^-1 (the cost is the same in tau, so P is not rescaled in time)."""
+        ti = 1.0 / self.t
+        p = ti[:, None] * p_s * ti[None, :]
+        return 0.5 * (p + p.T)
+
+    def rescaled(self, factor: Array) -> ScaledCare:
+        """The same problem with T replaced by T diag(factor) (factor: powers of two)."""
+        fi = 1.0 / factor
+        return ScaledCare(
+            fi[:, None] * self.A * factor[None, :],
+            fi[:, None] * self.B,
+            factor[:, None] * self.Q * factor[None, :],
+            self.R,
+            self.omega,
+            self.t * factor,
+            self.s_u,
+        )
+
+
+def pow2(x: Array | float) -> Array:
+    """The power of two nearest to each (positive) x, so scaling by it is exact."""
+    return np.exp2(np.round(np.log2(np.asarray(x, dtype=float))))
+
+
+def scaled_care(A: Array, B: Array, Q: Array, R: Array) -> ScaledCare:
+    """Time, input and state scaling of the CARE (module docstring, step 1)."""
+    s_u = pow2(1.0 / np.sqrt(np.abs(np.diag(R))))
+    b_u, r_u = B * s_u[None, :], s_u[:, None] * R * s_u[None, :]
+    ham = np.block([[A, -b_u @ np.linalg.solve(r_u, b_u.T)], [-Q, -A.T]])
     _, (scale, _) = sla.matrix_balance(ham, permute=False, separate=True)
-    return np.asarray(scale[:n], dtype=float)
+    rho = float(np.max(np.abs(np.linalg.eigvals(ham / scale[:, None] * scale[None, :]))))
+    omega = float(pow2(rho)) if rho > 0 else 1.0
+    # tau = omega t: A/omega, B/omega, Q/omega, R/omega keep P; fold 1/omega of R into s_u
+    s_t = pow2(np.sqrt(omega))
+    s_u = s_u * s_t
+    care = ScaledCare(
+        A / omega,
+        B * s_u[None, :] / omega,
+        Q / omega,
+        (s_u[:, None] * R * s_u[None, :]) / omega,
+        omega,
+        np.ones(A.shape[0]),
+        s_u,
+    )
+    return care.rescaled(np.asarray(scale[: A.shape[0]], dtype=float))
+
+
+def solve_scaled(care: ScaledCare, what: str) -> tuple[ScaledCare, Array, float]:
+    """Steps 2-3 of the module docstring: (final coordinates, P~ there, backward error)."""
+    try:
+        p_s = sla.solve_continuous_are(care.A, care.B, care.Q, care.R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise DesignError(f"{what}: no stabilising solution ({exc})") from exc
+    p_s = refine(care, 0.5 * (p_s + p_s.T))
+    d = np.diag(p_s)
+    if not np.all(np.isfinite(d)):
+        raise DesignError(f"{what}: Riccati solution is not finite")
+    floor = np.max(np.abs(d)) * 1e-30 + 1e-300
+    factor = pow2(1.0 / np.sqrt(np.maximum(np.abs(d), floor)))
+    care = care.rescaled(factor)
+    p_s = refine(care, factor[:, None] * p_s * factor[None, :])
+    return care, p_s, backward_error(care.A, care.B, care.Q, care.R, p_s)
 
 
 def solve_care_scaled(
-    A: NDArray[np.float64],
-    B: NDArray[np.float64],
-    Q: NDArray[np.float64],
-    R: NDArray[np.float64],
-    what: str = "Riccati equation",
+    A: Array, B: Array, Q: Array, R: Array, what: str = "Riccati equation"
 ) -> CareSolution:
-    """Solve the CARE in scaled coordinates; verify the residual and closed-loop eigenvalues."""
-    t = state_scaling(A, B, Q, R)
-    ti = 1.0 / t
-    a_s = ti[:, None] * A * t[None, :]
-    b_s = ti[:, None] * B
-    q_s = t[:, None] * Q * t[None, :]
-    try:
-        p_s = sla.solve_continuous_are(a_s, b_s, q_s, R)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise DesignError(f"{what}: no stabilising solution ({exc})") from exc
-    p_s = _refine(a_s, b_s, q_s, R, 0.5 * (p_s + p_s.T))
-    p = ti[:, None] * p_s * ti[None, :]
-    p = 0.5 * (p + p.T)
+    """Solve the CARE in well-conditioned coordinates, accept it by its backward error there,
+    map it back and certify the closed-loop eigenvalues (stable beyond rounding)."""
+    care, p_s, eta = solve_scaled(scaled_care(A, B, Q, R), what)
+    if not eta < BACKWARD_TOL:
+        raise DesignError(f"{what}: backward error {eta:.3g} exceeds {BACKWARD_TOL:g}")
+    p = care.solution_to_original(p_s)
     k = -np.linalg.solve(R, B.T @ p)
-    res = riccati_residual(A, B, Q, R, p)
-    poles = _check_poles(A + B @ k, a_s - b_s @ np.linalg.solve(R, b_s.T @ p_s), what)
-    if not res < RESIDUAL_TOL:
-        raise DesignError(f"{what}: relative residual {res:.3g} exceeds {RESIDUAL_TOL:g}")
-    return CareSolution(p, k, poles, res, t)
+    a_cl = care.A - care.B @ np.linalg.solve(care.R, care.B.T @ p_s)
+    poles = certified_poles(a_cl, what) * care.omega
+    return CareSolution(p, k, poles, eta, care.t, care.omega)
 
 
-def _refine(
-    a: NDArray[np.float64],
-    b: NDArray[np.float64],
-    q: NDArray[np.float64],
-    r: NDArray[np.float64],
-    p: NDArray[np.float64],
-    max_steps: int = 8,
-) -> NDArray[np.float64]:
-    """Newton-Kleinman steps while they lower the residual (usually one suffices)."""
-    res = riccati_residual(a, b, q, r, p)
+def refine(care: ScaledCare, p: Array, max_steps: int = 8) -> Array:
+    """Newton-Kleinman steps while they lower the backward error (usually one or two)."""
+    res = backward_error(care.A, care.B, care.Q, care.R, p)
     for _ in range(max_steps):
-        p_new = _newton_step(a, b, q, r, p)
-        res_new = riccati_residual(a, b, q, r, p_new)
+        p_new = _newton_step(care.A, care.B, care.Q, care.R, p)
+        res_new = backward_error(care.A, care.B, care.Q, care.R, p_new)
         if not res_new < res:
             break
         p, res = p_new, res_new
-        if res < 1e-14:
+        if res < UNIT_ROUNDOFF:
             break
     return p
 
 
-def _newton_step(
-    a: NDArray[np.float64],
-    b: NDArray[np.float64],
-    q: NDArray[np.float64],
-    r: NDArray[np.float64],
-    p: NDArray[np.float64],
-) -> NDArray[np.float64]:
+def _newton_step(a: Array, b: Array, q: Array, r: Array, p: Array) -> Array:
     """One Newton-Kleinman step: solve (A + B K)' P+ + P+ (A + B K) + Q + K' R K = 0."""
     k = -np.linalg.solve(r, b.T @ p)
     a_cl = a + b @ k
@@ -114,45 +180,56 @@ def _newton_step(
     return 0.5 * (p_new + p_new.T)
 
 
-def riccati_residual(
-    A: NDArray[np.float64],
-    B: NDArray[np.float64],
-    Q: NDArray[np.float64],
-    R: NDArray[np.float64],
-    P: NDArray[np.float64],
-) -> float:
-    """Entrywise residual of A'P + PA - P B R^-1 B' P + Q relative to its terms' magnitudes.
+def backward_error(A: Array, B: Array, Q: Array, R: Array, P: Array) -> float:
+    """Normwise backward error of P: ||A'P + PA - P G P + Q||_F / (2 ||A|| ||P|| + ||G|| ||P||^2
+    + ||Q||) with G = B R^-1 B' (Frobenius norms).
 
-    Entry (i, j) is divided by s_ij = (|P||A| + |A'||P| + |P B| |R^-1| |B' P| + |Q|)_ij, the
-    size of what rounding can touch there, so small but gain-relevant entries of P count too.
-    s_ij is floored at 1e-10 sqrt(m_i m_j) (m_i = max_k s_ik): an entry whose every term is
-    ten decades below its row and column carries no information at double precision.
+    If it is eta, P solves exactly the CARE with data perturbed by about eta relative (the
+    residual is what perturbations of A, G, Q of relative size eta can produce: Ghavimi and
+    Laub, IEEE TAC 40(7), 1995).  Meaningful only in coordinates where the four terms are
+    of comparable size, which is why it is evaluated after :func:`scaled_care`.
     """
+    g = B @ np.linalg.solve(R, B.T)
     pa = P @ A
-    pb = P @ B
-    quad = pb @ np.linalg.solve(R, pb.T)
-    res = pa + pa.T - quad + Q
-    abs_pa = np.abs(P) @ np.abs(A)
-    size = abs_pa + abs_pa.T + np.abs(pb) @ np.abs(np.linalg.inv(R)) @ np.abs(pb.T) + np.abs(Q)
-    m = size.max(axis=1)
-    size = np.maximum(np.maximum(size, 1e-10 * np.sqrt(np.outer(m, m))), 1e-300)
-    return float(np.max(np.abs(res) / size))
+    res = pa + pa.T - P @ g @ P + Q
+    n_p = np.linalg.norm(P)
+    size = 2.0 * np.linalg.norm(A) * n_p + np.linalg.norm(g) * n_p**2 + np.linalg.norm(Q)
+    return float(np.linalg.norm(res) / max(size, 1e-300))
 
 
-def _check_poles(
-    a_cl: NDArray[np.float64], a_cl_scaled: NDArray[np.float64], what: str
-) -> NDArray[np.complex128]:
-    """Closed-loop eigenvalues in original coordinates; must match the scaled ones and be stable."""
-    ev = _sorted_eigs(a_cl)
-    ev_s = _sorted_eigs(a_cl_scaled)
-    mismatch = np.max(np.abs(ev - ev_s) / np.abs(ev_s))
-    if not mismatch < EIG_TOL:
-        raise DesignError(f"{what}: closed-loop eigenvalues disagree by {mismatch:.3g} (relative)")
-    if not np.all(ev.real < 0):
-        raise DesignError(f"{what}: closed loop not stable (max Re = {ev.real.max():.4g})")
-    return ev
+def riccati_residual(A: Array, B: Array, Q: Array, R: Array, P: Array) -> float:
+    """Backward error of P for the CARE given in any coordinates: taken after the same
+    scaling as :func:`solve_care_scaled` (P mapped there), so it can be compared with
+    :data:`BACKWARD_TOL`."""
+    care = scaled_care(A, B, Q, R)
+    p_s = care.t[:, None] * P * care.t[None, :]
+    d = np.diag(p_s)
+    factor = pow2(1.0 / np.sqrt(np.maximum(np.abs(d), np.max(np.abs(d)) * 1e-30 + 1e-300)))
+    care = care.rescaled(factor)
+    p_s = factor[:, None] * p_s * factor[None, :]
+    return backward_error(care.A, care.B, care.Q, care.R, p_s)
 
 
-def _sorted_eigs(a: NDArray[np.float64]) -> NDArray[np.complex128]:
-    ev = np.linalg.eigvals(a)
+def certified_poles(a: Array, what: str) -> NDArray[np.complex128]:
+    """Eigenvalues of a (well-scaled) closed loop, each certified stable beyond rounding.
+
+    A backward-stable eigensolver returns the exact eigenvalues of a + E, ||E||_F <= c n u
+    ||a||_F; to first order eigenvalue i then moves by at most kappa_i ||E|| (kappa_i =
+    1 / |y_i' x_i|, unit left/right eigenvectors).  Each eigenvalue must satisfy
+    Re(lambda_i) + EIG_SAFETY n u kappa_i ||a||_F < 0: stable with a 100x margin over what
+    rounding could move it by.
+    """
+    ev, vl, vr = sla.eig(a, left=True, right=True)
+    n = a.shape[0]
+    dots = np.abs(np.sum(np.conj(vl) * vr, axis=0)) / (
+        np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0)
+    )
+    kappa = 1.0 / np.maximum(dots, 1e-300)
+    bound = EIG_SAFETY * n * UNIT_ROUNDOFF * kappa * np.linalg.norm(a)
+    if not np.all(np.isfinite(ev)) or not np.all(ev.real + bound < 0):
+        worst = int(np.argmax(ev.real + bound))
+        raise DesignError(
+            f"{what}: closed loop not certified stable (eigenvalue {ev[worst]:.4g}, "
+            f"rounding bound {bound[worst]:.3g})"
+        )
     return ev[np.lexsort((ev.imag, ev.real))]

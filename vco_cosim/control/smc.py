@@ -4,9 +4,15 @@ Surface (3.20)-(3.37): with B_va2 = [B21; B22] (3.23), T = [[I, -B21/B22], [0, 1
 [[A11, A12], [A21, A22]] = T A_vn T^-1 (3.27), [[Q11, Q12], [Q21, Q22]] = T' W T (3.30),
 Q^11 = Q11 - Q12 Q22^-1 Q12' (3.32), A^11 = A11 - A12 Q22^-1 Q12' (3.34) and P (3x3; the
 thesis writes 4x4) from (3.36), S_z = [A12' P + Q12', Q22] (3.37) acts on z = T x_va, so in
-x_va coordinates (3.22) S = S_z T.  (3.36) is solved by C's scaled CARE (riccati.py) after
-dividing W by its largest entry (P and S scale linearly with W; the law (3.56) does not:
-|sigma|^alpha and tanh(sigma/delta) see the absolute scale of W, as in the thesis).
+x_va coordinates (3.22) S = S_z T.  The blocks are written in closed form
+(:func:`reduced_problem`) and (3.36) is solved where it is well conditioned
+(:func:`sliding_surface`).  Why: with W of Table 3.4 the reduced problem has an undamped
+60 kHz pair (eig(A^11) = +-3.7e5 j, 0) and R = Q22 ~ 4e8 Q11, its sliding motion spans
+|lambda| = 2.5e-5 ... 3.7e5 rad/s, and its unstructured condition number is ~1e10; a residual
+in those coordinates (what was accepted before: normwise < 1e-5) is 4e-6 on one CPU and
+1.6e-5 on another.  In the scaled coordinates the solver's backward error is ~2e-16, and S
+agrees with a 60-digit solution to ~1e-12 of ||S|| (componentwise to ~1e-7, in the entries
+S1 = -S0 of x0 - xv that the problem's conditioning leaves least determined).
 
 Law (3.55)-(3.56): u = -(S B2)^-1 S A_vn x - k'' (S B2)^-1 |sigma|^alpha ||x|| tanh(sigma/delta),
 sigma = S x, on the state estimate of C's Kalman filter (kalman.py, discretised by
@@ -41,25 +47,26 @@ sigma = 0 (S is ~ e4: sigma ~ 8.25e-12 dx0) and attenuates nothing (L ratio 1.01
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.linalg as sla
 from numpy.typing import NDArray
 
 from vco_cosim.control.design import register, reject_unknown, take_band, take_float, take_floats
 from vco_cosim.control.estimator import DiscreteKalmanEstimator
 from vco_cosim.control.kalman import kalman_gain
-from vco_cosim.control.riccati import state_scaling
+from vco_cosim.control.riccati import (
+    BACKWARD_TOL,
+    ScaledCare,
+    certified_poles,
+    pow2,
+    scaled_care,
+    solve_scaled,
+)
 from vco_cosim.errors import DesignError, SimulationError
 from vco_cosim.vco.model import DesignPlant, design_plant
 from vco_cosim.vco.params import ActuatorParams, VCOParams
-
-#: Accepted normwise residual of (3.36).  With W of Table 3.4 the reduced problem has an
-#: almost undamped 60 kHz pair (eig(A^11) = +-3.7e5 j, 0) and R = Q22 ~ 4e8 Q11, so the
-#: solution is conditioned ~1e10: double precision reaches ~4e-6 (Newton-refined).
-SURFACE_TOL = 1e-5
 
 #: Rn/Qn of the SMC's Kalman filter (module docstring): drift poles at 42 Hz.
 SMC_NOISE_RATIO = 1e-2
@@ -75,65 +82,94 @@ TABLE_3_4: dict[str, Any] = {
 
 @dataclass(frozen=True)
 class SlidingSurface:
-    """S (1x4, x_va coordinates), P of (3.36), and the (3.49) bound for given k_e, c_e."""
+    """S (1x4, x_va coordinates), P of (3.36), T (3.26), the (3.49) bound for given k_e, c_e,
+    the backward error of P and the certified poles of the sliding motion (3.33), (3.35)."""
 
     S: NDArray[np.float64]
     P: NDArray[np.float64]
     T: NDArray[np.float64]
     reach_bound: float
+    backward_error: float = 0.0
+    sliding_poles: NDArray[np.complex128] = field(default_factory=lambda: np.zeros(0, complex))
+
+
+@dataclass(frozen=True)
+class ReducedProblem:
+    """(3.26)-(3.34) in closed form: A11, A12 (3.27), Q^11 (3.32), Q12, Q22 (3.30), A^11 (3.34)."""
+
+    A11: NDArray[np.float64]
+    A12: NDArray[np.float64]
+    A11_hat: NDArray[np.float64]
+    Q11_hat: NDArray[np.float64]
+    Q12: NDArray[np.float64]
+    Q22: float
+    mu: float
+
+
+def reduced_problem(plant: DesignPlant, w: list[float]) -> ReducedProblem:
+    """The blocks of (3.27), (3.30), (3.32), (3.34) from m0, mv, kv, cv and diagonal W.
+
+    With mu = m0/mv, (3.26) is T = [[I, t], [0, 1]], t = (0, 0, mu)': z1 = (xv, x0, p),
+    p = dxv + mu dx0 (the momentum of proof mass and VCO over mv), z2 = dx0.  Then exactly
+    xv' = p - mu z2, x0' = z2, p' = -(kv xv + cv dxv)/mv: the actuator's k0, c0 cancel from
+    p' (internal forces).  Forming T A T^-1 numerically leaves that cancellation to rounding
+    (entries ~1e-8 where 0 is exact, and an x0 -> p' coupling), so the blocks are written
+    out; Q = T' W T (3.30) gives Q12 = (0, 0, w3 mu)', Q22 = w4 + w3 mu^2 and the third
+    entry of Q^11 = w3 w4 / Q22 without the subtraction w3 - w3^2 mu^2 / Q22 (which loses it
+    entirely: it is 2.4e-19 w3 with Table 3.4).
+    """
+    mu = plant.actuator.m0 / plant.vco.mv
+    rate_kv, rate_cv = plant.vco.kv / plant.vco.mv, plant.vco.cv / plant.vco.mv
+    w1, w2, w3, w4 = w
+    q22 = w4 + w3 * mu * mu
+    g = w3 * mu / q22  # Q12' / Q22 = (0, 0, g)
+    a11 = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-rate_kv, 0.0, -rate_cv]])
+    a12 = np.array([[-mu], [1.0], [rate_cv * mu]])
+    a11_hat = a11.copy()
+    a11_hat[:, 2] = [1.0 + mu * g, -g, -rate_cv * (1.0 + mu * g)]
+    q11_hat = np.diag([w1, w2, w3 * w4 / q22])
+    q12 = np.array([[0.0], [0.0], [w3 * mu]])
+    return ReducedProblem(a11, a12, a11_hat, q11_hat, q12, q22, mu)
 
 
 def sliding_surface(plant: DesignPlant, w: list[float], ke: float, ce: float) -> SlidingSurface:
-    """(3.23)-(3.37) and the left side of (3.49)."""
-    a, b = plant.A, plant.B2
-    b21, b22 = b[:3], float(b[3, 0])
+    """(3.23)-(3.37) and the left side of (3.49).
+
+    (3.36) is solved in the coordinates of riccati.scaled_care (time scaled by the 60 kHz
+    pair of A^11, input and states by powers of two, P~ of unit diagonal) after W is divided
+    by the power of two nearest its largest entry (P and S scale linearly with W; the law
+    (3.56) does not: |sigma|^alpha and tanh(sigma/delta) see the absolute scale of W, as in the
+    thesis).  The solve is accepted by its backward error there (riccati.BACKWARD_TOL), and
+    what matters is verified in original coordinates: S of (3.37) as used by the law, the
+    sliding motion z1' = (A11 - A12 S_z1 / S_z2) z1 it implies, certified stable, and (3.49).
+    """
+    scale = float(pow2(max(w)))
+    red = reduced_problem(plant, [x / scale for x in w])
+    care = scaled_care(red.A11_hat, red.A12, red.Q11_hat, np.array([[red.Q22]]))
+    care, p_s, eta = solve_scaled(care, "SMC surface (3.36)")
+    if not eta < BACKWARD_TOL:
+        raise DesignError(f"SMC surface (3.36): backward error {eta:.3g} exceeds {BACKWARD_TOL:g}")
+    p = care.solution_to_original(p_s)
     t = np.eye(4)
-    t[:3, 3:] = -b21 / b22
-    ti = np.linalg.inv(t)
-    az = t @ a @ ti
-    a11, a12 = az[:3, :3], az[:3, 3:]
-    scale = max(w)
-    qz = t.T @ np.diag(np.asarray(w) / scale) @ t
-    q11, q12, q22 = qz[:3, :3], qz[:3, 3:], float(qz[3, 3])
-    q11h = q11 - q12 @ q12.T / q22
-    a11h = a11 - a12 @ q12.T / q22
-    p = _care(a11h, a12, q11h, q22) * scale
-    sz = np.hstack([a12.T @ p + q12.T * scale, [[q22 * scale]]])
-    s = sz @ t
+    t[2, 3] = red.mu
+    s_z1 = red.A12.T @ p + red.Q12.T
+    s = np.hstack([s_z1, [[red.Q22]]]) @ t * scale
+    poles = _sliding_poles(red, s / scale, care)
     mv, m0, kv = plant.vco.mv, plant.actuator.m0, plant.vco.kv
     k_unc = math.sqrt(2.0 * (1.0 / mv**2 + 1.0 / m0**2) * (ke**2 + ce**2))
     bound = float(np.linalg.norm(s, 2) * (k_unc + kv / mv))
-    return SlidingSurface(s, p, t, bound)
+    return SlidingSurface(s, p * scale, t, bound, eta, poles)
 
 
-def _care(a: NDArray, b: NDArray, q: NDArray, r: float) -> NDArray[np.float64]:
-    """(3.36) time-scaled by |eig(a)|max, state-scaled as riccati.py, Newton-refined, checked."""
-    om = float(np.max(np.abs(np.linalg.eigvals(a)))) or 1.0
-    rr = np.array([[r / om]])
-    a_o, b_o, q_o = a / om, b / om, q / om  # tau = om t: same cost, same P
-    t = state_scaling(a_o, b_o, q_o, rr)
-    ti = 1.0 / t
-    a_s, b_s, q_s = ti[:, None] * a_o * t[None, :], ti[:, None] * b_o, t[:, None] * q_o * t[None, :]
-    p_s = sla.solve_continuous_are(a_s, b_s, q_s, rr)
-    for _ in range(4):  # Newton-Kleinman refinement
-        k = b_s.T @ p_s / rr[0, 0]
-        acl = a_s - b_s @ k
-        p_s = sla.solve_continuous_lyapunov(acl.T, -(q_s + k.T @ k * rr[0, 0]))
-        p_s = 0.5 * (p_s + p_s.T)
-    p = ti[:, None] * p_s * ti[None, :]
-    res = _residual(a, b, q, r, p)
-    stable = np.all(np.linalg.eigvals(a - b @ b.T @ p / r).real < 0)
-    if not (res < SURFACE_TOL and stable):
-        raise DesignError(f"SMC surface (3.36): Riccati residual {res:.3g} (stable: {stable})")
-    return p
-
-
-def _residual(a: NDArray, b: NDArray, q: NDArray, r: float, p: NDArray) -> float:
-    """Normwise relative residual ||res|| / (2 ||P A|| + ||P B B' P|| / r + ||Q||) of (3.36)."""
-    pa, pbbp = p @ a, p @ b @ b.T @ p / r
-    res = pa + pa.T - pbbp + q
-    size = 2 * np.linalg.norm(pa) + np.linalg.norm(pbbp) + np.linalg.norm(q)
-    return float(np.linalg.norm(res) / size)
+def _sliding_poles(red: ReducedProblem, s: NDArray, care: ScaledCare) -> NDArray[np.complex128]:
+    """Poles of the sliding motion on sigma = S x_va = 0 for the S the law uses (x_va units),
+    certified (riccati.certified_poles) after the exact power-of-two similarity of the solve."""
+    s_z1 = s[:, :3]
+    s_z2 = float(s[0, 3] - red.mu * s[0, 2])  # S = S_z T, T of (3.26)
+    a_sliding = red.A11 - red.A12 @ s_z1 / s_z2
+    ti = 1.0 / care.t
+    a_cert = ti[:, None] * a_sliding * care.t[None, :] / care.omega
+    return certified_poles(a_cert, "SMC sliding motion (3.33)") * care.omega
 
 
 class SMCController:
@@ -253,6 +289,8 @@ def design_smc(
         "uncertainty": unc,
         "noise_ratio": ratio,
         "condition_3_49": {"lhs": surf.reach_bound, "k2": law["k2"]},
+        "surface_backward_error_3_36": surf.backward_error,
+        "sliding_poles": [[float(z.real), float(z.imag)] for z in surf.sliding_poles],
         "S_B2": float((surf.S @ plant.B2)[0, 0]),
         "actuator": actuator.to_dict(),
         "vco": vco.to_dict(),
