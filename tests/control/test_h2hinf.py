@@ -14,8 +14,15 @@ import numpy as np
 import pytest
 import rig_model as rm
 
-from vco_cosim.control.h2hinf import MAX_POLE_RAD_S, design_h2hinf, h2hinf_plant, mixed_h2hinf
-from vco_cosim.control.lmi import GeneralizedPlant, StateSpace, h2_norm, mixed_synthesis
+from vco_cosim.control.h2hinf import (
+    MAX_POLE_FACTOR,
+    design_h2hinf,
+    extend_damper,
+    h2hinf_plant,
+    mixed_h2hinf,
+)
+from vco_cosim.control.lmi import GeneralizedPlant, StateSpace, h2_norm
+from vco_cosim.control.synthesis import mixed_synthesis
 from vco_cosim.errors import DesignError
 from vco_cosim.vco import ActuatorParams, VCOParams
 
@@ -23,12 +30,13 @@ ACT, VCO = ActuatorParams(), VCOParams()
 TS = 5e-5
 BAND = (100.0, 200.0)
 
-#: Exact sampled-data reductions [dB] at the open-loop peaks in 50-1000 Hz (gamma = 0.97).
+#: Exact sampled-data reductions [dB] at the open-loop peaks in 50-1000 Hz (gamma = 0.97,
+#: the analytic centre of the LMI's near-optimal set with its damper carried down to 25 Hz).
 PLATE_TABLE = {
-    "plate1": [(115.8, -17.39), (257.4, -13.88), (486.0, -4.13), (707.6, 0.07), (853.5, -7.05)],
-    "plate2": [(105.7, -15.75), (227.6, -16.22), (402.9, -0.66)],
-    "plate3": [(96.7, -14.11), (210.3, -17.40)],
-    "plate4": [(224.0, -11.14), (616.4, -8.19), (717.8, -6.16)],
+    "plate1": [(115.8, -20.08), (257.4, -14.92), (486.0, -4.46), (707.6, 0.08), (853.5, -7.35)],
+    "plate2": [(105.7, -18.72), (227.6, -17.45), (402.9, -0.65)],
+    "plate3": [(96.7, -17.35), (210.3, -18.75)],
+    "plate4": [(224.0, -12.27), (616.4, -8.65), (717.8, -6.48)],
 }
 
 
@@ -76,7 +84,10 @@ def test_default_gamma_weights_and_meta(ctrl) -> None:
     assert (m["W2"], m["W_inf"], m["gamma"], m["gamma_requested"]) == (0.5, 1.0, 0.97, 0.97)
     assert m["gamma_achieved"] == m["hinf_norm"] < m["gamma"]
     assert m["gamma_achieved"] > 0.99 * m["gamma"]  # the constraint is active
-    assert m["controller_fastest_pole_rad_s"] < MAX_POLE_RAD_S
+    wv = np.sqrt((VCO.kv + ACT.k0) / VCO.mv)
+    assert m["controller_fastest_pole_rad_s"] < MAX_POLE_FACTOR * wv
+    assert m["f_leak_hz"] == 25.0 and len(m["damper_corners_moved_hz"]) == 1
+    assert 100.0 < m["damper_corners_moved_hz"][0] < 1000.0  # the centre's corner, in band
     assert ctrl.sample_time == TS and ctrl.kind == "h2hinf"
 
 
@@ -88,11 +99,16 @@ def test_closed_loop_poles_rebuilt_in_original_coordinates(ctrl) -> None:
     stored = np.array([complex(re, im) for re, im in ctrl.meta["closed_loop_poles"]])
     np.testing.assert_allclose(np.sort_complex(stored), poles, rtol=1e-9)
     # the open-loop VCO mode (42 kHz, zeta = c0 / (2 sqrt(kv mv)) = 0.224) is damped: every
-    # closed-loop pole above 1 kHz has zeta > 0.4; the actuator mode (20.9 Hz) stays
+    # closed-loop pole above 1 kHz has zeta > 0.4; below the band: the actuator mode (20.9 Hz,
+    # with the controller's pair next to it) and the damper's corner near f_leak = 25 Hz
     fast = poles[np.abs(poles) > 2 * np.pi * 1e3]
     assert fast.size >= 3 and np.all(-fast.real / np.abs(fast) > 0.4)
     slow = poles[np.abs(poles) < 2 * np.pi * 50.0]
-    assert np.allclose(np.abs(slow) / (2 * np.pi), 20.9, atol=0.1)
+    actuator = slow[np.abs(slow.imag) > 0]
+    assert actuator.size == 4
+    assert np.allclose(np.abs(actuator) / (2 * np.pi), 20.9, atol=0.1)
+    corner = slow[slow.imag == 0]
+    assert corner.size == 1 and 20.0 < abs(corner[0]) / (2 * np.pi) < 30.0
 
 
 def test_h2_norm_below_lmi_bound_and_open_loop(ctrl) -> None:
@@ -128,7 +144,32 @@ def test_discrete_block_on_the_sdof_rig(ctrl) -> None:
     """Sampled loop stable; reduction at the 146 Hz peak (no thesis figure for this kind)."""
     assert rm.spectral_radius(rm.rco(), mats(ctrl), TS) < 1.0
     red = rm.peak_reduction_db(rm.rco(), mats(ctrl), TS, BAND)["at_open_peak"]
-    assert red == pytest.approx(-11.33, abs=0.05)
+    assert red == pytest.approx(-13.21, abs=0.01)
+
+
+def test_centre_is_invariant_to_what_exact_arithmetic_ignores() -> None:
+    """W2 only scales the objective; W_inf acts through gamma / sqrt(W_inf) alone.  The old
+    interior-point optimum moved by up to 8 % with W2 (it stopped at a point of a flat face);
+    the centre of the scaled problem is the same controller."""
+    base = mixed_h2hinf(ACT, VCO, 0.5, 1.0, 0.97)
+    for w2, w_inf, gamma in [(2.0, 1.0, 0.97), (0.05, 1.0, 0.97), (0.5, 4.0, 1.94)]:
+        other = mixed_h2hinf(ACT, VCO, w2, w_inf, gamma)
+        w = 2 * np.pi * np.geomspace(10.0, 1e5, 30)
+        k_ratio = other.K.freqresp(w)[:, 0, 0] / base.K.freqresp(w)[:, 0, 0]
+        np.testing.assert_allclose(k_ratio, 1.0, rtol=1e-6)
+        assert other.h2 == pytest.approx(base.h2 * np.sqrt(w2 / 0.5), rel=1e-6)
+
+
+def test_damper_extension_moves_only_in_band_real_poles() -> None:
+    """M(s) = (s + w_c)/(s + w_L) for the corner in band: K(j w) (s + w_L)/(s + w_c) is the
+    centre's controller again, and at the VCO mode |M - 1| <= (w_c - w_L) / w."""
+    k = StateSpace(np.diag([-2.5e4, -3.9e3]), np.ones((2, 1)), np.array([[1.0, 2.0]]), np.eye(1))
+    k2, moved = extend_damper(k, 25.0, 1000.0)
+    assert moved == (3.9e3,)
+    w = np.geomspace(10.0, 1e6, 50)
+    m = (1j * w + 3.9e3) / (1j * w + 2 * np.pi * 25.0)
+    np.testing.assert_allclose(k2.freqresp(w)[:, 0, 0], k.freqresp(w)[:, 0, 0] * m, rtol=1e-12)
+    assert extend_damper(k, 25.0, 100.0)[1] == ()  # no corner inside a band ending at 100 Hz
 
 
 def test_sampled_design_plant_loop_is_reported(ctrl) -> None:
@@ -176,7 +217,7 @@ def test_plate_loop_stable_peak_table_and_no_amplification(plates, preset) -> No
     assert len(got) == len(PLATE_TABLE[preset])
     for (f, red), (f_ref, red_ref) in zip(got, PLATE_TABLE[preset], strict=True):
         assert f == pytest.approx(f_ref, abs=0.2)
-        assert red == pytest.approx(red_ref, abs=0.05)
+        assert red == pytest.approx(red_ref, abs=0.01)
     assert max(red for _, red in got) <= 1.0
 
 
@@ -207,11 +248,23 @@ def test_bad_weights_raise_design_error_naming_parameter(key, value) -> None:
         design_h2hinf({key: value}, TS, ACT, VCO)
 
 
-@pytest.mark.parametrize("gamma", [0.99, 1.1])
+@pytest.mark.parametrize("gamma", [1.1, 1.5])
 def test_degenerate_gamma_is_refused(gamma) -> None:
-    """From gamma ~ 0.985 the optimum cancels w through 1/mv (poles ~1e10 rad/s): refused."""
+    """From gamma ~ 1.1 the optimum cancels w through 1/mv (poles > 100 x the VCO mode)."""
     with pytest.raises(DesignError, match="parameter 'gamma'.*1/mv feedthrough"):
         design_h2hinf({"gamma": gamma}, TS, ACT, VCO)
+
+
+def test_gamma_beyond_certifiable_stability_is_refused() -> None:
+    """At gamma = 0.99 the loop spans 3.5e7 rad/s ... the nearly defective actuator pair:
+    rounding could move that pair across the axis, so the design is refused."""
+    with pytest.raises(DesignError, match="parameter 'gamma' = 0.99.*not certified stable"):
+        design_h2hinf({"gamma": 0.99}, TS, ACT, VCO)
+
+
+def test_f_leak_must_lie_below_the_band() -> None:
+    with pytest.raises(DesignError, match="f_leak"):
+        design_h2hinf({"f_leak": 60.0}, TS, ACT, VCO)
 
 
 def test_infeasible_lmi_names_gamma() -> None:

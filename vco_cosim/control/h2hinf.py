@@ -3,28 +3,42 @@
 Generalized plant G (2.21)-(2.37) on x_G = x_va (2.9): z2 = sqrt(W2) xv' (2.30),
 z_inf = sqrt(W_inf) u (2.33), y = xv'' with D_G1y = 1/mv, D_G2y = -1/mv (2.31), (2.36)-(2.37).
 (2.38) is solved with the common-Lyapunov change-of-variables LMIs (Scherer, Gahinet,
-Chilali 1997; vco_cosim.control.lmi) on a time-scaled, state-balanced copy of G;
-D_G2y is handled by designing for y - D_G2y u and absorbing it afterwards. The result is
-checked in original coordinates: closed-loop poles, ||T_z2w||_2 from the Gramian,
-||T_zinf w||_inf by a frequency sweep of the LFT (lmi.h2_norm, lmi.hinf_norm).
+Chilali 1997; vco_cosim.control.synthesis) on a time-scaled, state-balanced copy of G with
+z scaled by (sqrt W2, sqrt W_inf), so the scaled problem depends on gamma / sqrt(W_inf)
+alone (W2 only scales the objective, as in exact arithmetic); D_G2y is handled by designing
+for y - D_G2y u and absorbing it afterwards.  The result is checked in original
+coordinates: closed-loop poles certified stable beyond rounding, ||T_z2w||_2 from the
+Gramian, ||T_zinf w||_inf by a frequency sweep of the LFT (lmi.h2_norm, lmi.hinf_norm).
 
-What decides the design. Both channels live at the VCO mode (sqrt(kv/mv) ~ 42 kHz): the
-open-loop ||T_z2w||_2 is that lightly damped mode (H2^2 = W2 / (2 mv (c0 + cv)) for a pure
-damper), and for a controller acting as a damper c on the VCO, |T_zinf w| peaks there at
-sqrt(W_inf) c / (c + c0 + cv). The optimum of (2.38) is such a damper, flat from ~100 Hz to
-beyond 10 kHz, with c ~ (c0 + cv) g / (1 - g), g = gamma / sqrt(W_inf); the in-band damping
-of the structure is that c. In exact arithmetic W2 only scales the objective and W_inf acts
-through gamma / sqrt(W_inf) alone; numerically the LMI's bound on X, Y and its margins make
-W2 = 2 or 0.05 move the controller by up to ~8 %, and W_inf = 4 with gamma = 1.94
-degenerates where W_inf = 1, gamma = 0.97 does not: gamma is tuned at Table 2.3's weights.
+What decides the design, and what does not.  Both channels live at the VCO mode
+(sqrt(kv/mv) ~ 42 kHz): the open-loop ||T_z2w||_2 is that lightly damped mode (H2^2 =
+W2 / (2 mv (c0 + cv)) for a pure damper), and for a controller acting as a damper c on the
+VCO, |T_zinf w| peaks there at sqrt(W_inf) c / (c + c0 + cv), so the active H-infinity
+constraint sets c ~ (c0 + cv) g / (1 - g), g = gamma / sqrt(W_inf) (37.8 N s/m at 0.97).
+Nothing in (2.38) sees the controller far below the VCO mode: the LMI's optimal face holds
+dampers whose high-pass corner lies anywhere from ~100 Hz to ~1 kHz at the same bound, so
+an interior-point optimum is whichever the solver's last iterations happen to reach (on the
+RCO of Table 4.1 -10.9 ... -11.3 dB for 1e-13 relative changes of the inputs, -3.4 dB at
+the face's centre, -13 dB with a looser bound on X, Y).  The design is therefore made
+unique in two steps:
 
-gamma is not given by the thesis. Default 0.97: the largest round value with a clear margin
-below the degeneration found at gamma ~ 0.983-0.985, where the optimum stops damping the VCO
-and cancels w through the 1/mv feedthrough of y instead (a virtual mass; controller poles
-beyond 1e10 rad/s, less in-band damping: c(210 Hz) falls from ~40 to ~27 N s/m). Such
-solutions are refused (DesignError naming gamma, ``MAX_POLE_RAD_S``). 0.95 -> 0.97 raises
-the in-band damping from ~24 to ~36-40 N s/m and improves every plate peak and the SDOF
-(Table 3.1) peak (-9.4 -> -11.3 dB).
+1. synthesis.mixed_synthesis returns the analytic centre of the LMI's (1 + 1e-3)-optimal
+   set: a unique, well-conditioned point, the same whichever solver found the optimum;
+2. :func:`extend_damper` carries the damper it describes down below the band: the centre
+   puts the damper's corner (a real controller pole) at ~614 Hz, inside the band, where
+   (2.38) does not ask for it; it is moved to f_leak = half the band's lower edge (25 Hz),
+   M(s) = (s + w_c)/(s + w_L), which leaves K at the VCO mode unchanged to (w_c - w_L)/w
+   (~1.4 %: ||T_zinf w||_inf 0.96955 -> 0.96963) and is verified like the rest.
+
+Result with the defaults: ||T_zinf w||_inf = 0.9696, the SDOF/RCO peak -13.2 dB, plates
+#1-#4 -20.1/-14.9, -18.7/-17.5, -17.4/-18.8, -12.3/-8.7 dB (exact sampled-data FRF).
+
+gamma is not given by the thesis. Default 0.97, as before (c ~ 38 N s/m).  From gamma ~ 0.99
+the controller's poles spread over 7 decades (3.5e7 rad/s ... the actuator pair, nearly
+defective with the controller's zeros at the actuator mode), beyond what double precision
+can certify stable; from ~1.1 the optimum degenerates into cancelling w through the 1/mv
+feedthrough of y (a virtual mass; controller poles beyond 100 x the VCO mode,
+``MAX_POLE_FACTOR``).  Both are refused with a DesignError naming gamma.
 
 The continuous controller is discretised by ZOH (Tustin would put its fast poles near
 z = -1), Ts = 5e-5 s by default.
@@ -43,15 +57,16 @@ from vco_cosim.control.lmi import (
     GeneralizedPlant,
     StateSpace,
     absorb_dyu,
+    certified_stable_poles,
     h2_norm,
     hinf_norm,
     lft_gains,
-    mixed_synthesis,
     sampled_loop_radius,
     scale_plant,
     unscale_controller,
     zoh,
 )
+from vco_cosim.control.synthesis import mixed_synthesis
 from vco_cosim.errors import DesignError
 from vco_cosim.vco.model import design_plant
 from vco_cosim.vco.params import ActuatorParams, VCOParams
@@ -59,9 +74,18 @@ from vco_cosim.vco.params import ActuatorParams, VCOParams
 DEFAULTS: dict[str, float] = {"W2": 0.5, "W_inf": 1.0, "gamma": 0.97}
 #: Time scale of the synthesis (rad/s): geometric middle of the 21 Hz and 42 kHz modes.
 OMEGA_SCALE = 2 * np.pi * 1000.0
-#: A continuous controller pole beyond this (rad/s, ~400 x the VCO mode) marks the
-#: degenerate feedthrough-cancelling optimum (healthy designs: ~1e6, degenerate: ~1e10).
-MAX_POLE_RAD_S = 1e8
+#: A controller pole beyond this multiple of the design plant's fastest mode (the VCO
+#: mode) marks the degenerate optimum that cancels w through the 1/mv feedthrough of y:
+#: two decades past the last time scale the plant has, a pole shapes no plant dynamics and
+#: serves the algebraic feedthrough alone (healthy designs: <= 60 x, degenerate: >= 1500 x).
+MAX_POLE_FACTOR = 100.0
+#: Accepted excess of the verified ||T_zinf w||_inf over gamma, relative.  The sweep of
+#: lmi.hinf_norm evaluates |T(j w)| from the plant's and the controller's responses with
+#: relative error ~ n u cond(j w - A) <= 1e-13 here and locates the peak to 1e-9 in log w
+#: (a peak error of order 1e-18); 1e-9 leaves a 1e4 margin over both.
+HINF_RTOL = 1e-9
+#: Default corner of the damper below the band, as a fraction of the band's lower edge.
+LEAK_FRACTION = 0.5
 
 
 @dataclass(frozen=True)
@@ -76,6 +100,8 @@ class MixedDesign:
     hinf: float
     hinf_freq_hz: float
     poles: np.ndarray
+    h2_optimum: float = 0.0
+    moved_poles: tuple[float, ...] = ()
 
 
 def h2hinf_plant(
@@ -98,49 +124,92 @@ def h2hinf_plant(
     )
 
 
+def extend_damper(k: StateSpace, f_leak_hz: float, f_upper_hz: float) -> tuple[StateSpace, tuple]:
+    """K times M(s) = (s + w_c) / (s + w_L) for every real pole -w_c of K with
+    w_L < w_c < 2 pi f_upper: a damper whose high-pass corner lies in the band is carried
+    down to f_leak.  M(inf) = 1 and |M - 1| <= (w_c - w_L) / w, so K is unchanged at the VCO
+    mode up to that fraction (module docstring).  Returns (K M, the moved corners [rad/s])."""
+    w_l, w_hi = 2 * np.pi * f_leak_hz, 2 * np.pi * f_upper_hz
+    poles = np.linalg.eigvals(k.A) if k.A.size else np.zeros(0, complex)
+    real = poles[np.abs(poles.imag) <= 1e-12 * np.abs(poles)].real
+    corners = tuple(sorted(float(-p) for p in real if w_l < -p < w_hi))
+    out = k
+    for w_c in corners:
+        n = out.A.shape[0]
+        a = np.zeros((n + 1, n + 1))
+        a[:n, :n], a[n, :n], a[n, n] = out.A, out.C[0], -w_l
+        b = np.vstack([out.B, out.D])
+        c = np.hstack([out.C, [[w_c - w_l]]])
+        out = StateSpace(a, b, c, out.D.copy())
+    return out, corners
+
+
 def mixed_h2hinf(
-    actuator: ActuatorParams, vco: VCOParams, w2: float, w_inf: float, gamma: float
+    actuator: ActuatorParams,
+    vco: VCOParams,
+    w2: float,
+    w_inf: float,
+    gamma: float,
+    band_hz: tuple[float, float] = (50.0, 1000.0),
+    f_leak_hz: float | None = None,
 ) -> MixedDesign:
-    """Solve (2.38) and verify ||T_z2w||_2 (Gramian) and ||T_zinf w||_inf (sweep) unscaled."""
+    """Solve (2.38) (synthesis.mixed_synthesis: the analytic centre of its LMI's near-optimal
+    set), carry its damper down to f_leak, verify ||T_z2w||_2 (Gramian) and ||T_zinf w||_inf
+    (sweep) in original units."""
+    f_leak = LEAK_FRACTION * band_hz[0] if f_leak_hz is None else f_leak_hz
     g = h2hinf_plant(actuator, vco, w2, w_inf)
     g0 = GeneralizedPlant(**{**g.__dict__, "Dyu": np.zeros((1, 1))})
-    gs, sc = scale_plant(g0, OMEGA_SCALE, np.ones(1), np.ones(2))
-    ks, nu = mixed_synthesis(gs, [0], [1], gamma)
-    k = absorb_dyu(unscale_controller(ks, sc), g.Dyu)
+    # z scaled by (sqrt W2, sqrt W_inf): the scaled problem depends on gamma / sqrt(W_inf) only
+    sz = np.sqrt([w2, w_inf])
+    gs, sc = scale_plant(g0, OMEGA_SCALE, np.ones(1), sz)
+    ks, nu_star, nu = mixed_synthesis(gs, [0], [1], gamma / sz[1])
+    k, moved = extend_damper(absorb_dyu(unscale_controller(ks, sc), g.Dyu), f_leak, band_hz[1])
+    _refuse_degenerate(k, g, gamma)
     cl = g.closed_loop(k)
+    poles = certified_stable_poles(cl.A, f"parameter 'gamma' = {gamma:g}: closed loop on (2.8)")
     h2 = h2_norm(StateSpace(cl.A, cl.B, cl.C[:1], cl.D[:1]))
     hinf, w_peak = hinf_norm(cl, gains=lft_gains(g, k, rows=[1]))
-    if not (np.all(cl.poles.real < 0) and hinf < gamma * (1 + 1e-6)):
+    if not hinf <= gamma * (1 + HINF_RTOL):
         raise DesignError(
-            f"parameter 'gamma' = {gamma:g}: the LMI solution does not give a stable loop with "
+            f"parameter 'gamma' = {gamma:g}: the controller does not give "
             f"||T_zinf w||_inf < gamma (achieved {hinf:.4g})"
         )
+    scale = np.sqrt(OMEGA_SCALE) * sz[0]
+    return MixedDesign(
+        k, g, gamma, nu * scale, h2, hinf, w_peak / (2 * np.pi), poles, nu_star * scale, moved
+    )
+
+
+def _refuse_degenerate(k: StateSpace, g: GeneralizedPlant, gamma: float) -> None:
     fastest = float(np.max(np.abs(k.poles))) if k.A.size else 0.0
-    if fastest > MAX_POLE_RAD_S:
-        w_vco = float(np.sqrt(vco.kv / vco.mv))
+    plant_fastest = float(np.max(np.abs(np.linalg.eigvals(g.A))))
+    if fastest > MAX_POLE_FACTOR * plant_fastest:
         raise DesignError(
             f"parameter 'gamma' = {gamma:g} is not reachable by a VCO damper: the optimum "
             f"degenerates into cancelling w through the 1/mv feedthrough of y (controller "
-            f"pole at {fastest:.3g} rad/s, {fastest / w_vco:.3g} x the VCO mode); use a smaller "
-            f"gamma (with Table 2.3's W2, W_inf: gamma <= 0.98)"
+            f"pole at {fastest:.3g} rad/s, {fastest / plant_fastest:.3g} x the VCO mode); use "
+            f"a smaller gamma"
         )
-    return MixedDesign(
-        k, g, gamma, nu * np.sqrt(OMEGA_SCALE), h2, hinf, w_peak / (2 * np.pi), cl.poles
-    )
 
 
 @register("h2hinf")
 def design_h2hinf(
     params: dict[str, Any], sample_time: float, actuator: ActuatorParams, vco: VCOParams
 ) -> DiscreteStateSpaceController:
-    """Design kind "h2hinf": params W2, W_inf (Table 2.3), gamma (default 0.97), band_hz."""
+    """Design kind "h2hinf": params W2, W_inf (Table 2.3), gamma (default 0.97), band_hz,
+    f_leak (Hz, below the band; default half its lower edge)."""
     p = dict(params)
     w2 = take_float(p, "W2", DEFAULTS["W2"])
     w_inf = take_float(p, "W_inf", DEFAULTS["W_inf"])
     gamma = take_float(p, "gamma", DEFAULTS["gamma"])
-    take_band(p)
+    band = take_band(p)
+    f_leak = take_float(p, "f_leak", LEAK_FRACTION * band[0])
+    if not f_leak < band[0]:
+        raise DesignError(
+            f"parameter 'f_leak' must lie below the band ({band[0]:g} Hz), got {f_leak!r}"
+        )
     reject_unknown(p, "h2hinf")
-    d = mixed_h2hinf(actuator, vco, w2, w_inf, gamma)
+    d = mixed_h2hinf(actuator, vco, w2, w_inf, gamma, band, f_leak)
     kd = zoh(d.K, sample_time)
     meta = design_meta(d.K, kd, d.plant, sample_time, actuator, vco)
     meta.update(
@@ -151,6 +220,9 @@ def design_h2hinf(
         gamma_requested=gamma,
         gamma_achieved=d.hinf,
         h2_bound_lmi=d.h2_bound,
+        h2_bound_lmi_optimum=d.h2_optimum,
+        f_leak_hz=f_leak,
+        damper_corners_moved_hz=[w / (2 * np.pi) for w in d.moved_poles],
         h2_norm=d.h2,
         hinf_norm=d.hinf,
         hinf_peak_hz=d.hinf_freq_hz,

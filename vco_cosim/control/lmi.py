@@ -1,37 +1,23 @@
-"""LMI synthesis of full-order output-feedback controllers, plant scaling and norm checks.
+"""Generalized plants, plant scaling, closed-loop norms and margins of the H-infinity designs.
 
-The synthesis LMIs are the change-of-variables formulation for continuous-time output
-feedback with one common Lyapunov matrix (Scherer, Gahinet, Chilali, "Multiobjective
-output-feedback control via LMI optimization", IEEE TAC 42(7), 1997; Gahinet & Apkarian,
-"A linear matrix inequality approach to H-infinity control", IJRNC 4, 1994).  With the
-closed-loop Lyapunov matrix P = [[X, N], [N', *]], P^-1 = [[Y, M], [M', *]] and the
-controller variables
-
-    A^ = N Ak M' + N Bk Cy Y + X Bu Ck M' + X (A + Bu Dk Cy) Y,
-    B^ = N Bk + X Bu Dk,   C^ = Ck M' + Dk Cy Y,   D^ = Dk,
-
-the congruence diag([[Y, I], [M', 0]], I, I) turns the bounded-real and the H2 Lyapunov
-inequalities of the closed loop into LMIs in (X, Y, A^, B^, C^, D^).  The H2 channel must
-have zero closed-loop feedthrough.  The plant is assumed to have Dyu = 0 during synthesis;
-:func:`absorb_dyu` restores a nonzero Dyu afterwards (the controller sees y - Dyu u).
-
-The raw VCO plant is far too badly scaled for an interior-point solver (entries ~1e11,
-modes at 21 Hz and 42 kHz), so every synthesis runs on :func:`scale_plant`'s output (time
-scaling, diagonal state balancing, signal scaling); the controller is mapped back with
-:func:`unscale_controller` and all norms are re-checked in the original coordinates.
+The raw VCO plant is far too badly scaled for a synthesis (entries ~1e11, modes at 21 Hz and
+42 kHz), so every synthesis (SB10AD in hinf.py, the LMIs of synthesis.py) runs on
+:func:`scale_plant`'s output (time scaling, diagonal state balancing, signal scaling); the
+controller is mapped back with :func:`unscale_controller` and all norms are re-checked in
+the original coordinates (:func:`h2_norm`, :func:`hinf_norm` on the LFT of the plant and
+controller frequency responses, :func:`certified_stable_poles`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-import cvxpy as cp
 import numpy as np
 import scipy.linalg as sla
 import scipy.signal as ss
 from numpy.typing import NDArray
 
-from vco_cosim.errors import DesignError
+from vco_cosim.control.riccati import certified_poles, pow2
 
 Array = NDArray[np.float64]
 
@@ -150,152 +136,16 @@ def absorb_dyu(k: StateSpace, dyu: Array) -> StateSpace:
     return StateSpace(a, b, e @ k.C, e @ k.D)
 
 
-def _sym(m: cp.Expression) -> cp.Expression:
-    return 0.5 * (m + m.T)
-
-
-@dataclass
-class _Vars:
-    x: cp.Variable
-    y: cp.Variable
-    ah: cp.Variable
-    bh: cp.Variable
-    ch: cp.Variable
-    dh: cp.Variable | np.ndarray
-
-
-def _variables(g: GeneralizedPlant, strictly_proper: bool) -> _Vars:
-    n, nu, ny = g.n, g.Bu.shape[1], g.Cy.shape[0]
-    dh = np.zeros((nu, ny)) if strictly_proper else cp.Variable((nu, ny))
-    return _Vars(
-        cp.Variable((n, n), symmetric=True),
-        cp.Variable((n, n), symmetric=True),
-        cp.Variable((n, n)),
-        cp.Variable((n, ny)),
-        cp.Variable((nu, n)),
-        dh,
-    )
-
-
-def _blocks(g: GeneralizedPlant, v: _Vars, rows: list[int]):
-    """The transformed closed-loop matrices (A, B, C, D) of the change of variables."""
-    a, bw, bu, cy, dyw = g.A, g.Bw, g.Bu, g.Cy, g.Dyw
-    cz, dzw, dzu = g.Cz[rows], g.Dzw[rows], g.Dzu[rows]
-    acal = cp.bmat([[a @ v.y + bu @ v.ch, a + bu @ v.dh @ cy], [v.ah, v.x @ a + v.bh @ cy]])
-    bcal = cp.vstack([bw + bu @ v.dh @ dyw, v.x @ bw + v.bh @ dyw])
-    ccal = cp.hstack([cz @ v.y + dzu @ v.ch, cz + dzu @ v.dh @ cy])
-    dcal = dzw + dzu @ v.dh @ dyw
-    return acal, bcal, ccal, dcal
-
-
-def _hinf_lmi(g: GeneralizedPlant, v: _Vars, rows: list[int], gamma, eps: float):
-    acal, bcal, ccal, dcal = _blocks(g, v, rows)
-    nw, nz = g.Bw.shape[1], len(rows)
-    m = cp.bmat(
-        [
-            [acal + acal.T, bcal, ccal.T],
-            [bcal.T, -gamma * np.eye(nw), dcal.T],
-            [ccal, dcal, -gamma * np.eye(nz)],
-        ]
-    )
-    return _sym(m) << -eps * np.eye(m.shape[0])
-
-
-def _h2_lmis(g: GeneralizedPlant, v: _Vars, rows: list[int], eps: float):
-    acal, bcal, ccal, dcal = _blocks(g, v, rows)
-    nw, nz, n = g.Bw.shape[1], len(rows), g.n
-    q = cp.Variable((nz, nz), symmetric=True)
-    m1 = cp.bmat([[acal + acal.T, bcal], [bcal.T, -np.eye(nw)]])
-    m2 = cp.bmat([[q, ccal], [ccal.T, _lyap(v, n)]])
-    cons = [_sym(m1) << -eps * np.eye(m1.shape[0]), _sym(m2) >> 0]
-    if isinstance(dcal, cp.Expression):
-        cons.append(dcal == 0)
-    elif np.any(np.asarray(dcal) != 0):
-        raise DesignError("H2 channel has a direct feedthrough from w: its H2 norm is infinite")
-    return cons, cp.trace(q)
-
-
-def _lyap(v: _Vars, n: int) -> cp.Expression:
-    return cp.bmat([[v.y, np.eye(n)], [np.eye(n), v.x]])
-
-
-def _common(v: _Vars, n: int, eps: float, bound: float) -> list:
-    """[[Y, I], [I, X]] > 0 and a bound on X, Y that keeps the controller well conditioned."""
-    lyap = _lyap(v, n)
-    return [_sym(lyap) >> eps * np.eye(2 * n), v.x << bound * np.eye(n), v.y << bound * np.eye(n)]
-
-
-def _solve(prob: cp.Problem, what: str) -> None:
-    for solver in ("CLARABEL", "SCS"):
-        try:
-            prob.solve(solver=solver)
-        except cp.error.SolverError:
-            continue
-        if prob.status in ("optimal", "optimal_inaccurate"):
-            return
-    raise DesignError(f"{what}: the LMI is infeasible (solver status {prob.status!r})")
-
-
-def _controller(g: GeneralizedPlant, v: _Vars) -> StateSpace:
-    """Recover (Ak, Bk, Ck, Dk) from the LMI variables with M = I, N = I - X Y."""
-    x, y, ah, bh, ch = (np.asarray(t.value) for t in (v.x, v.y, v.ah, v.bh, v.ch))
-    dk = np.asarray(v.dh.value) if isinstance(v.dh, cp.Variable) else v.dh
-    x, y = 0.5 * (x + x.T), 0.5 * (y + y.T)
-    n_mat = np.eye(g.n) - x @ y
-    ck = ch - dk @ g.Cy @ y
-    bk = np.linalg.solve(n_mat, bh - x @ g.Bu @ dk)
-    rest = ah - n_mat @ bk @ g.Cy @ y - x @ g.Bu @ ck - x @ (g.A + g.Bu @ dk @ g.Cy) @ y
-    ak = np.linalg.solve(n_mat, rest)
-    return StateSpace(ak, bk, ck, dk)
-
-
-def hinf_synthesis(
-    g: GeneralizedPlant,
-    *,
-    backoff: float = 1.05,
-    eps: float = 1e-7,
-    bound: float = 1e4,
-    strictly_proper: bool = False,
-) -> tuple[StateSpace, float]:
-    """Minimise gamma with ||F_l(G, K)||_inf < gamma (Gahinet-Apkarian LMI, Dyu = 0).
-
-    A second solve at backoff * gamma_opt keeps the controller away from the ill-conditioned
-    optimum (X Y -> I).  Returns (K, gamma_bound) in the plant's (scaled) coordinates.
-    """
-    rows = list(range(g.Cz.shape[0]))
-    v = _variables(g, strictly_proper)
-    gam = cp.Variable(nonneg=True)
-    cons = [_hinf_lmi(g, v, rows, gam, eps), *_common(v, g.n, eps, bound)]
-    prob = cp.Problem(cp.Minimize(gam), cons)
-    _solve(prob, "H-infinity synthesis")
-    gmax = backoff * float(gam.value)
-    v = _variables(g, strictly_proper)
-    cons = [_hinf_lmi(g, v, rows, gmax, eps), *_common(v, g.n, eps, bound)]
-    prob = cp.Problem(cp.Minimize(cp.trace(v.x) + cp.trace(v.y)), cons)
-    _solve(prob, "H-infinity synthesis")
-    return _controller(g, v), gmax
-
-
-def mixed_synthesis(
-    g: GeneralizedPlant,
-    rows_2: list[int],
-    rows_inf: list[int],
-    gamma: float,
-    *,
-    eps: float = 1e-7,
-    bound: float = 1e4,
-    strictly_proper: bool = False,
-) -> tuple[StateSpace, float]:
-    """min ||T_z2w||_2 s.t. ||T_zinf w||_inf < gamma, common Lyapunov matrix (SGC 1997).
-
-    Returns (K, nu) with nu the LMI's upper bound on ||T_z2w||_2 (scaled coordinates).
-    """
-    v = _variables(g, strictly_proper)
-    h2_cons, obj = _h2_lmis(g, v, rows_2, eps)
-    cons = [_hinf_lmi(g, v, rows_inf, gamma, eps), *h2_cons, *_common(v, g.n, eps, bound)]
-    prob = cp.Problem(cp.Minimize(obj), cons)
-    _solve(prob, f"mixed H2/H-infinity synthesis with gamma = {gamma:g}")
-    return _controller(g, v), float(np.sqrt(max(obj.value, 0.0)))
+def certified_stable_poles(a: Array, what: str) -> NDArray[np.complex128]:
+    """Eigenvalues of a closed loop in original units, certified stable beyond rounding:
+    balanced and time-scaled by powers of two (an exact similarity), then
+    riccati.certified_poles.  A loop whose slow poles sit closer to the imaginary axis than
+    rounding can move them in its own time scale (e.g. 7 decades between its fastest and
+    slowest pole with a nearly defective pair) is refused (DesignError)."""
+    ab, _ = sla.matrix_balance(a, permute=False, separate=True)
+    rho = float(np.max(np.abs(np.linalg.eigvals(ab)))) if a.size else 1.0
+    omega = float(pow2(rho)) if rho > 0 else 1.0
+    return certified_poles(ab / omega, what, omega)
 
 
 def h2_norm(sys: StateSpace) -> float:

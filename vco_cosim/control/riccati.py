@@ -151,7 +151,7 @@ def solve_care_scaled(
     p = care.solution_to_original(p_s)
     k = -np.linalg.solve(R, B.T @ p)
     a_cl = care.A - care.B @ np.linalg.solve(care.R, care.B.T @ p_s)
-    poles = certified_poles(a_cl, what) * care.omega
+    poles = certified_poles(a_cl, what, care.omega)
     return CareSolution(p, k, poles, eta, care.t, care.omega)
 
 
@@ -210,8 +210,9 @@ def riccati_residual(A: Array, B: Array, Q: Array, R: Array, P: Array) -> float:
     return backward_error(care.A, care.B, care.Q, care.R, p_s)
 
 
-def certified_poles(a: Array, what: str) -> NDArray[np.complex128]:
-    """Eigenvalues of a (well-scaled) closed loop, each certified stable beyond rounding.
+def certified_poles(a: Array, what: str, omega: float = 1.0) -> NDArray[np.complex128]:
+    """Eigenvalues of a (well-scaled) closed loop, each certified stable beyond rounding,
+    returned (and reported) times ``omega`` (the time scale a was divided by).
 
     A backward-stable eigensolver returns the exact eigenvalues of a + E, ||E||_F <= c n u
     ||a||_F; to first order eigenvalue i then moves by at most kappa_i ||E|| (kappa_i =
@@ -229,7 +230,8 @@ def certified_poles(a: Array, what: str) -> NDArray[np.complex128]:
     if not np.all(np.isfinite(ev)) or not np.all(ev.real + bound < 0):
         worst = int(np.argmax(ev.real + bound))
         raise DesignError(
-            f"{what}: closed loop not certified stable (eigenvalue {ev[worst]:.4g}, "
-            f"rounding bound {bound[worst]:.3g})"
+            f"{what}: closed loop not certified stable (eigenvalue {ev[worst] * omega:.4g}, "
+            f"rounding could move it by {bound[worst] * omega:.3g})"
         )
+    ev = ev * omega
     return ev[np.lexsort((ev.imag, ev.real))]

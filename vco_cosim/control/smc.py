@@ -169,7 +169,7 @@ def _sliding_poles(red: ReducedProblem, s: NDArray, care: ScaledCare) -> NDArray
     a_sliding = red.A11 - red.A12 @ s_z1 / s_z2
     ti = 1.0 / care.t
     a_cert = ti[:, None] * a_sliding * care.t[None, :] / care.omega
-    return certified_poles(a_cert, "SMC sliding motion (3.33)") * care.omega
+    return certified_poles(a_cert, "SMC sliding motion (3.33)", care.omega)
 
 
 class SMCController:
