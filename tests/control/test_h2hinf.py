@@ -255,11 +255,15 @@ def test_degenerate_gamma_is_refused(gamma) -> None:
         design_h2hinf({"gamma": gamma}, TS, ACT, VCO)
 
 
-def test_gamma_beyond_certifiable_stability_is_refused() -> None:
-    """At gamma = 0.99 the loop spans 3.5e7 rad/s ... the nearly defective actuator pair:
-    rounding could move that pair across the axis, so the design is refused."""
-    with pytest.raises(DesignError, match="parameter 'gamma' = 0.99.*not certified stable"):
-        design_h2hinf({"gamma": 0.99}, TS, ACT, VCO)
+def test_gamma_near_one_is_a_damper_not_a_degenerate_optimum() -> None:
+    """The old interior-point optimum degenerated from gamma ~ 0.985; the centre at 0.99 is
+    still a damper (fastest pole ~40 x the VCO mode), stable on the sampled rig."""
+    c = design_h2hinf({"gamma": 0.99}, TS, ACT, VCO)
+    wv = np.sqrt((VCO.kv + ACT.k0) / VCO.mv)
+    assert c.meta["controller_fastest_pole_rad_s"] < MAX_POLE_FACTOR * wv
+    assert rm.spectral_radius(rm.rco(), mats(c), TS) < 1.0
+    red = rm.peak_reduction_db(rm.rco(), mats(c), TS, BAND)["at_open_peak"]
+    assert red < -15.0
 
 
 def test_f_leak_must_lie_below_the_band() -> None:

@@ -33,12 +33,11 @@ unique in two steps:
 Result with the defaults: ||T_zinf w||_inf = 0.9696, the SDOF/RCO peak -13.2 dB, plates
 #1-#4 -20.1/-14.9, -18.7/-17.5, -17.4/-18.8, -12.3/-8.7 dB (exact sampled-data FRF).
 
-gamma is not given by the thesis. Default 0.97, as before (c ~ 38 N s/m).  From gamma ~ 0.99
-the controller's poles spread over 7 decades (3.5e7 rad/s ... the actuator pair, nearly
-defective with the controller's zeros at the actuator mode), beyond what double precision
-can certify stable; from ~1.1 the optimum degenerates into cancelling w through the 1/mv
-feedthrough of y (a virtual mass; controller poles beyond 100 x the VCO mode,
-``MAX_POLE_FACTOR``).  Both are refused with a DesignError naming gamma.
+gamma is not given by the thesis. Default 0.97, as before (c ~ 38 N s/m; 0.99 gives -17.5 dB
+on the RCO with controller poles up to 40 x the VCO mode).  From gamma ~ 1.1 the optimum
+degenerates into cancelling w through the 1/mv feedthrough of y (a virtual mass; controller
+poles beyond 100 x the VCO mode, ``MAX_POLE_FACTOR``): refused with a DesignError naming
+gamma.
 
 The continuous controller is discretised by ZOH (Tustin would put its fast poles near
 z = -1), Ts = 5e-5 s by default.
@@ -54,6 +53,7 @@ import numpy as np
 from vco_cosim.control.base import DiscreteStateSpaceController
 from vco_cosim.control.design import register, reject_unknown, take_band, take_float
 from vco_cosim.control.lmi import (
+    HINF_RTOL,
     GeneralizedPlant,
     StateSpace,
     absorb_dyu,
@@ -79,11 +79,6 @@ OMEGA_SCALE = 2 * np.pi * 1000.0
 #: two decades past the last time scale the plant has, a pole shapes no plant dynamics and
 #: serves the algebraic feedthrough alone (healthy designs: <= 60 x, degenerate: >= 1500 x).
 MAX_POLE_FACTOR = 100.0
-#: Accepted excess of the verified ||T_zinf w||_inf over gamma, relative.  The sweep of
-#: lmi.hinf_norm evaluates |T(j w)| from the plant's and the controller's responses with
-#: relative error ~ n u cond(j w - A) <= 1e-13 here and locates the peak to 1e-9 in log w
-#: (a peak error of order 1e-18); 1e-9 leaves a 1e4 margin over both.
-HINF_RTOL = 1e-9
 #: Default corner of the damper below the band, as a fraction of the band's lower edge.
 LEAK_FRACTION = 0.5
 

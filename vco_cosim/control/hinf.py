@@ -66,9 +66,11 @@ from vco_cosim.control.base import DiscreteStateSpaceController
 from vco_cosim.control.design import register, reject_unknown, take_band, take_float
 from vco_cosim.control.h2hinf import OMEGA_SCALE, _poles, design_meta
 from vco_cosim.control.lmi import (
+    HINF_RTOL,
     GeneralizedPlant,
     StateSpace,
     absorb_dyu,
+    certified_stable_poles,
     hinf_norm,
     lft_gains,
     real_parametric_margin,
@@ -208,13 +210,16 @@ def hinf_controller(g: GeneralizedPlant) -> tuple[StateSpace, float, float, floa
             continue
         k = absorb_dyu(unscale_controller(ks, sc), g.Dyu)
         cl = g.closed_loop(k)
-        if np.all(cl.poles.real < 0):
-            hn, wpk = hinf_norm(cl, gains=lft_gains(g, k))
-            if hn <= gam * (1 + 1e-6):
-                return k, gopt, gam, hn, wpk
-            last = f"gamma = {gam:.4g} requested, {hn:.4g} verified"
-        else:
-            last = f"gamma = {gam:.4g}: the closed loop on (2.8) is not stable"
+        try:
+            certified_stable_poles(cl.A, "closed loop on (2.8)")
+        except DesignError as exc:
+            last = f"gamma = {gam:.4g}: {exc}"
+            gam *= 1.5
+            continue
+        hn, wpk = hinf_norm(cl, gains=lft_gains(g, k))
+        if hn <= gam * (1 + HINF_RTOL):
+            return k, gopt, gam, hn, wpk
+        last = f"gamma = {gam:.4g} requested, {hn:.4g} verified"
         gam *= 1.5
     raise DesignError(f"H-infinity synthesis: no verified controller ({last})")
 
@@ -295,7 +300,7 @@ def _block(
         uncertainty=unc,
         gamma_opt_estimate=d.gamma_opt,
         gamma_requested=d.gamma,
-        gamma_attained=bool(d.hinf <= d.gamma * (1 + 1e-6)),
+        gamma_attained=bool(d.hinf <= d.gamma * (1 + HINF_RTOL)),
         hinf_norm=d.hinf,
         hinf_peak_hz=d.hinf_freq_hz,
         robustness=d.robust,

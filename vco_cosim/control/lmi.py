@@ -21,6 +21,14 @@ from vco_cosim.control.riccati import certified_poles, pow2
 
 Array = NDArray[np.float64]
 
+#: Accepted excess of a verified H-infinity norm (:func:`hinf_norm`) over the level a
+#: synthesis guarantees, relative.  The sweep evaluates |T(j w)| from the plant's and the
+#: controller's frequency responses (:func:`lft_frf`) with relative error ~ n u cond(j w I -
+#: A) <= 1e-13 for the design plants here, and locates the peak to 1e-9 in log w (a peak
+#: error of order 1e-18); 1e-9 leaves a 1e4 margin over both and is far below any gamma
+#: margin a design has (the verified norms sit >= 3e-4 below their gamma).
+HINF_RTOL = 1e-9
+
 
 @dataclass(frozen=True)
 class StateSpace:

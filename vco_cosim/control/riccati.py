@@ -214,19 +214,18 @@ def certified_poles(a: Array, what: str, omega: float = 1.0) -> NDArray[np.compl
     """Eigenvalues of a (well-scaled) closed loop, each certified stable beyond rounding,
     returned (and reported) times ``omega`` (the time scale a was divided by).
 
-    A backward-stable eigensolver returns the exact eigenvalues of a + E, ||E||_F <= c n u
-    ||a||_F; to first order eigenvalue i then moves by at most kappa_i ||E|| (kappa_i =
-    1 / |y_i' x_i|, unit left/right eigenvectors).  Each eigenvalue must satisfy
-    Re(lambda_i) + EIG_SAFETY n u kappa_i ||a||_F < 0: stable with a 100x margin over what
-    rounding could move it by.
+    Rounding perturbs each entry of the closed-loop matrix relatively (forming it takes a few
+    flops per entry; another BLAS sums in another order), so each eigenvalue moves, to first
+    order, by at most n u kappa_i with the componentwise condition kappa_i = |y_i|' |a| |x_i| /
+    |y_i' x_i| (Geurts 1982; left/right eigenvectors y_i, x_i).  Unlike the normwise bound
+    kappa ||a||, this one is not blown up by the 7 decades between the fastest and slowest
+    poles of the VCO loops.  Certified: Re(lambda_i) + EIG_SAFETY n u kappa_i < 0.
     """
     ev, vl, vr = sla.eig(a, left=True, right=True)
     n = a.shape[0]
-    dots = np.abs(np.sum(np.conj(vl) * vr, axis=0)) / (
-        np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0)
-    )
-    kappa = 1.0 / np.maximum(dots, 1e-300)
-    bound = EIG_SAFETY * n * UNIT_ROUNDOFF * kappa * np.linalg.norm(a)
+    dots = np.abs(np.sum(np.conj(vl) * vr, axis=0))
+    kappa = np.einsum("ki,kl,li->i", np.abs(vl), np.abs(a), np.abs(vr)) / np.maximum(dots, 1e-300)
+    bound = EIG_SAFETY * n * UNIT_ROUNDOFF * kappa
     if not np.all(np.isfinite(ev)) or not np.all(ev.real + bound < 0):
         worst = int(np.argmax(ev.real + bound))
         raise DesignError(
