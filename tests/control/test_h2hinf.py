@@ -197,7 +197,7 @@ def _plate_study(preset: str):
     with build_rig(cfg) as rig:
         c = design_from_config(cfg, rig)
         grid = exact_grid(cfg.band)
-        h_open, h_closed = exact_frf(rig, c, cfg, grid)
+        h_open, h_closed, _ = exact_frf(rig, c, cfg, grid)
         model = lti_model(rig, cfg.duration)
         a_cl = close_loop_sampled(model, c, TS, disturbance_hold=_disturbance_hold(rig))[0]
     peaks = peak_table(grid, frf_db(h_open), frf_db(h_closed), fmin=50.0, fmax=1000.0)
