@@ -40,8 +40,10 @@ certified instead is the real-parametric robust stability of the design-plant fa
 zero-exclusion test (lmi.real_parametric_margin): margin 1.16, i.e. k0, c0 within +-58 %.
 
 Synthesis: slycot SB10AD on the time-scaled, state-balanced plant (lmi.scale_plant) with
-Dyu = -1/mv designed out (y - Dyu u) and absorbed back.  SB10AD's own bisection (job 3)
-gives gamma_opt; the central controller is then computed at gamma = 1.1 gamma_opt (job 4),
+Dyu = -1/mv designed out (y - Dyu u) and absorbed back.  gamma_opt is the smallest gamma at
+which SB10AD's central controller exists (job 4), bisected to 1e-9 (:func:`optimal_gamma`;
+SB10AD's own estimate, job 3, jumps for 1e-13 changes of the inputs); the central controller
+is then computed at gamma = 1.1 gamma_opt (job 4),
 which is well conditioned, and accepted only if the closed loop is stable with its
 H-infinity norm <= gamma, recomputed in the original coordinates by a frequency sweep of
 the LFT of the plant and controller FRFs (lmi.hinf_norm); otherwise gamma is raised.
@@ -191,15 +193,12 @@ def _sb10ad(gs: GeneralizedPlant, gamma: float, job: int) -> tuple[float, StateS
 def hinf_controller(g: GeneralizedPlant) -> tuple[StateSpace, float, float, float, float]:
     """Central controller at gamma >= BACKOFF gamma_opt whose verified norm is <= gamma.
 
-    Returns (K in original units, gamma_opt (SB10AD estimate), gamma requested, verified
-    closed-loop H-infinity norm, its frequency [rad/s]).
+    Returns (K in original units, gamma_opt (:func:`optimal_gamma`), gamma requested,
+    verified closed-loop H-infinity norm, its frequency [rad/s]).
     """
     g0 = GeneralizedPlant(**{**g.__dict__, "Dyu": np.zeros((1, 1))})
     gs, sc = scale_plant(g0, OMEGA_SCALE, np.ones(g.Bw.shape[1]), np.ones(g.Cz.shape[0]))
-    try:
-        gopt, _ = _sb10ad(gs, 1.0e6, 3)
-    except Exception as exc:  # slycot raises several error types on infeasibility
-        raise DesignError(f"H-infinity synthesis failed: {exc}") from exc
+    gopt = optimal_gamma(gs)
     gam, last = BACKOFF * gopt, "no attempt"
     for _ in range(20):
         try:
@@ -222,6 +221,45 @@ def hinf_controller(g: GeneralizedPlant) -> tuple[StateSpace, float, float, floa
         last = f"gamma = {gam:.4g} requested, {hn:.4g} verified"
         gam *= 1.5
     raise DesignError(f"H-infinity synthesis: no verified controller ({last})")
+
+
+#: Relative width to which :func:`optimal_gamma` brackets gamma_opt.  The design sits at
+#: BACKOFF gamma_opt, whose peak reduction moves by 6e-4 dB per 1e-4 of gamma; 1e-9 makes
+#: the bracket's contribution < 1e-7 dB.
+GAMMA_RTOL = 1e-9
+#: Bracket of the bisection (scaled plant): gamma_opt of the VCO plants is ~25.
+GAMMA_BRACKET = (1e-6, 1e6)
+
+
+def optimal_gamma(gs: GeneralizedPlant) -> float:
+    """gamma_opt: the smallest gamma at which SB10AD's central controller exists (job 4) and
+    gives a stable loop on the scaled plant, bisected in log gamma.
+
+    SB10AD's own estimate (job 3) is not used: for 1e-13 relative changes of the inputs it
+    returned 0.076 or 0.18 instead of 24.68, and the designs that followed moved by up to
+    1.2 dB.  Job 4's existence test is sharp (its Riccati conditions; monotone here to 1e-12),
+    unlike the loop's norm, which equals gamma to ~1e-6 near gamma_opt.
+    """
+    lo, hi = GAMMA_BRACKET
+    if not _central_exists(gs, hi):
+        raise DesignError(f"H-infinity synthesis failed: no controller attains gamma = {hi:g}")
+    while hi / lo - 1.0 > GAMMA_RTOL:
+        mid = float(np.sqrt(lo * hi))
+        if _central_exists(gs, mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def _central_exists(gs: GeneralizedPlant, gamma: float) -> bool:
+    """SB10AD's central controller at gamma exists and its loop (scaled plant) is stable."""
+    try:
+        _, ks = _sb10ad(gs, gamma, 4)
+    except Exception:  # SB10AD raises on the gamma it cannot reach (several error types)
+        return False
+    cl = gs.closed_loop(ks)
+    return bool(np.all(np.isfinite(cl.A)) and np.max(np.linalg.eigvals(cl.A).real) < 0)
 
 
 def hinf_design(g: GeneralizedPlant, robust: bool = False) -> HinfDesign:

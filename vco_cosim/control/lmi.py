@@ -183,9 +183,10 @@ def hinf_norm(
     w = np.unique(np.concatenate([np.geomspace(lo, hi, points), extra, extra * 0.999]))
     gains = gf(w)
     best = (float(gf(np.array([0.0]))[0]), 0.0)
-    peaks = [
-        i for i in range(1, w.size - 1) if gains[i] >= gains[i - 1] and gains[i] >= gains[i + 1]
-    ]
+    # local maxima within a factor 2 of the largest sample: the sweep holds every pole's
+    # frequency, so no resonance hides more than that between samples
+    top = 0.5 * float(np.max(gains))
+    peaks = [i for i in range(1, w.size - 1) if gains[i] >= max(gains[i - 1], gains[i + 1], top)]
     for i in [*peaks, int(np.argmax(gains))]:
         a, b = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
         cand = _golden(gf, a, b, rtol)

@@ -60,6 +60,10 @@ CENTER_DELTA = 1e-3
 CENTER_TOL = 1e-12
 #: Newton steps allowed before the centre is declared not found.
 CENTER_MAX_STEPS = 200
+#: Conic solvers tried for stage 1, in order.  SCS (first-order) does not reach this LMI:
+#: ~10-25 s, "optimal_inaccurate", nu*^2 = 0.02-0.12 against 0.41, its point violating the
+#: LMIs by 3-9 -- refused by the strict-feasibility check, never used.
+SOLVERS: tuple[str, ...] = ("CLARABEL", "SCS")
 
 
 @dataclass(frozen=True)
@@ -230,7 +234,7 @@ def _solve(problem: cp.Problem) -> str:
     is passed on (with cvxpy's warning silenced): the point is verified by _interior_start,
     which is what caught Clarabel 0.11 reporting an infeasible LMI as "optimal_inaccurate"."""
     status = "solver_error"
-    for solver in ("CLARABEL", "SCS"):
+    for solver in SOLVERS:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
