@@ -77,7 +77,8 @@ OMEGA_SCALE = 2 * np.pi * 1000.0
 #: A controller pole beyond this multiple of the design plant's fastest mode (the VCO
 #: mode) marks the degenerate optimum that cancels w through the 1/mv feedthrough of y:
 #: two decades past the last time scale the plant has, a pole shapes no plant dynamics and
-#: serves the algebraic feedthrough alone (healthy designs: <= 60 x, degenerate: >= 1500 x).
+#: serves the algebraic feedthrough alone (centres: 0.1 x at gamma = 0.97, 42 x at 0.99;
+#: degenerate: 1200 x at 1.1, 7400 x at 1.5).
 MAX_POLE_FACTOR = 100.0
 #: Default corner of the damper below the band, as a fraction of the band's lower edge.
 LEAK_FRACTION = 0.5
