@@ -43,9 +43,11 @@ from vco_cosim.errors import DesignError
 Array = NDArray[np.float64]
 
 #: Strictness margin of the stage-1 LMIs (F >= EPS I for the strict ones), in the scaled
-#: plant's units (entries ~1).  Larger than the solver's feasibility tolerance (1e-8), so
-#: the stage-1 point is strictly feasible, which stage 2 needs to start.
-EPS = 1e-7
+#: plant's units (entries ~1).  Stage 2 must start strictly inside; at the optimum the
+#: solver sits on the shifted boundary to within its feasibility tolerance (1e-8), so EPS =
+#: 100 x that tolerance keeps the start point's smallest eigenvalue >= ~0.99 EPS.  It moves
+#: nu* by ~1e-6 relative, i.e. the stage-2 set by 1e-3 of its slack (< 1e-4 dB on the RCO).
+EPS = 1e-6
 #: Bound on X and Y (scaled coordinates): keeps the LMI set bounded, so its centre exists.
 BOUND = 1e4
 #: Relative slack of the H2 bound in stage 2: tr Q <= (1 + delta) nu*^2, i.e. the bound
