@@ -259,6 +259,9 @@ def _build_lqr(
         comp = lqg_compensator(plant, lqr.K, kf.L)
         disc = discretize(comp, sample_time, settings["discretization"])
     disc_poles = np.linalg.eigvals(disc.A)
+    # The unit circle is the exact stability limit; the compensator's slowest poles (its
+    # filter's drift pair, 13 Hz at the default Rn/Qn) sit at |z| ~ 1 - 4e-3, eleven decades
+    # beyond the rounding of a well-scaled 4 x 4 eigenvalue problem.
     if not np.all(np.abs(disc_poles) < 1.0):
         raise DesignError("LQR: discretised compensator has poles outside the unit circle")
     meta = {

@@ -85,6 +85,8 @@ def kalman_gain(plant: DesignPlant, noise_ratio: float = DEFAULT_NOISE_RATIO) ->
     sol = solve_care_scaled(a_bar.T, plant.Cy.T, q_bar, r_tot, what="Kalman filter Riccati")
     gain = -sol.K.T + e3 / (1.0 + rho)
     poles = np.linalg.eigvals(plant.A - gain @ plant.Cy)
+    # A - L Cy is A_bar - P Cy' R_tot^-1 Cy, the loop solve_care_scaled has just certified
+    # stable beyond rounding; this re-check in original units guards the assembly of L.
     if not np.all(poles.real < 0):
         raise DesignError("Kalman filter: estimator A - L Cy is not stable")
     return KalmanFilterDesign(gain, sol.P, poles, float(noise_ratio), rho, sol.residual)
