@@ -254,8 +254,10 @@ def test_ctrl_c_stops_a_hanging_fmu(faulty, tmp_path) -> None:
 
 @pytest.mark.slow
 def test_sigterm_stops_a_hanging_fmu_and_cleans_up(faulty, tmp_path) -> None:
+    """SIGTERM: the worker is killed, the CLI cleans up and exits 128 + 15 with one line."""
     code, err, left = _cli_on_a_hanging_fmu(faulty, tmp_path, signal.SIGTERM)
-    assert (code, err.strip(), left) == (-signal.SIGTERM, "", [])
+    assert code == 128 + signal.SIGTERM and left == []
+    assert err.strip().count("\n") == 0 and err.startswith("vco-cosim run: ")
 
 
 def test_bench_reports_the_fast_path_with_and_without_isolation(fmus, capsys) -> None:
