@@ -3,9 +3,11 @@
 For each kind, 20 random directions (fixed seeds) perturb the actuator (m0, k0, c0), the VCO
 (mv, kv, cv) and every weight of the kind by 1e-13 relative; the design must still succeed
 and the peak reduction of its exact sampled-data loop on the RCO (Table 4.1, rig_model) may
-move by < 0.01 dB (measured: <= 1e-6 dB).  Nonlinear SMC: its linear part (the equivalent
-control (3.44) on the estimator) is the loop; S must agree to 1e-9 normwise and, entry by
-entry, to the 100 KAPPA u that the (3.36) problem's conditioning allows (test_smc.py).
+move by < 0.01 dB (measured: <= 3e-12 dB for lqr, adaptive-lqr, smc; 3e-7 hinf; 1e-6
+h2hinf; 3e-4 hinf-robust, whose gamma_opt SB10AD decides only to ~1e-5).  Nonlinear SMC:
+its linear part (the equivalent control (3.44) on the estimator) is the loop; S must agree
+to 1e-9 normwise and, entry by entry, to the 100 KAPPA u that the (3.36) problem's
+conditioning allows (test_smc.py).
 """
 
 from __future__ import annotations

@@ -237,8 +237,10 @@ def optimal_gamma(gs: GeneralizedPlant) -> float:
 
     SB10AD's own estimate (job 3) is not used: for 1e-13 relative changes of the inputs it
     returned 0.076 or 0.18 instead of 24.68, and the designs that followed moved by up to
-    1.2 dB.  Job 4's existence test is sharp (its Riccati conditions; monotone here to 1e-12),
-    unlike the loop's norm, which equals gamma to ~1e-6 near gamma_opt.
+    1.2 dB.  Job 4's existence test (its Riccati conditions) is sharper than the loop's norm,
+    which equals gamma to ~1e-6 near gamma_opt: to 1e-8 for #3.1, ~1e-5 for #3.2's larger
+    plant, i.e. 5e-7 dB and 3e-4 dB on the RCO for 1e-13 input changes (tests/control/
+    test_perturbation.py).
     """
     lo, hi = GAMMA_BRACKET
     if not _central_exists(gs, hi):
