@@ -20,50 +20,118 @@ import sys
 import threading
 import warnings
 from collections.abc import Iterator, Sequence
+from types import ModuleType
+from typing import NamedTuple
 
 from vco_cosim.errors import VcoCosimError
 
-#: Command modules, in the order `vco-cosim --help` lists them.
-COMMAND_MODULES: tuple[str, ...] = (
-    "demo",
-    "fmus",
-    "inspect",
-    "build_fmus",
-    "presets",
-    "run",
-    "frf",
-    "design",
-    "bench",
-    "vco_check",
-    "reproduce",
-    "regress",
-    "report",
-    "campaign",
-    "robustness",
-    "tune",
+BUILD_FMUS_HELP = (
+    "Build the FMUs listed in modelica/build.toml (pymoca -> CasADi C -> FMI 2.0 ME+CS), "
+    "or --check that the checked-in FMUs match their Modelica sources."
+)
+BENCH_HELP = "steps per second and real-time factor of the master vs a naive fmpy loop"
+
+
+class Command(NamedTuple):
+    """A sub-command as `--help` lists it; its module is imported only when it runs."""
+
+    name: str
+    module: str
+    help: str
+
+
+#: The commands, in the order `vco-cosim --help` lists them (a test checks that each entry
+#: matches its module's ``NAME`` and ``HELP``).
+COMMANDS: tuple[Command, ...] = (
+    Command(
+        "demo",
+        "demo",
+        "the main job on built-in defaults: LQR-Manual on the RCO rig under white noise",
+    ),
+    Command("fmus", "fmus", "list the library FMUs with their roles, ports and parameters"),
+    Command(
+        "inspect",
+        "inspect",
+        "show the variables, causalities, FMI types and default experiment of any FMU",
+    ),
+    Command("build-fmus", "build_fmus", BUILD_FMUS_HELP),
+    Command("presets", "presets", "list the structure, actuator and rig presets a config can name"),
+    Command(
+        "run", "run", "run one rig configuration (TOML) and write time series, summary and plots"
+    ),
+    Command(
+        "frf",
+        "frf",
+        "frequency response disturbance -> acceleration, open and closed loop, with peaks",
+    ),
+    Command("design", "design", "design the configured controller and write controller.json"),
+    Command("bench", "bench", BENCH_HELP),
+    Command(
+        "vco-check",
+        "vco_check",
+        "check a VCO against the controlled band ((2.17)-(2.20)) and plot T_xvx1 (2.5)",
+    ),
+    Command(
+        "reproduce",
+        "reproduce",
+        "reproduce a thesis table or figure: ours next to the thesis's value",
+    ),
+    Command(
+        "regress",
+        "regress",
+        "rerun the regression suite and compare FMU results with the stored references",
+    ),
+    Command(
+        "report",
+        "report",
+        "controller report (design inputs, checks, state-space, gains, poles, peak tables)",
+    ),
+    Command(
+        "campaign",
+        "campaign",
+        "run a sweep (grid or list of config overrides) locally or on a Dask cluster",
+    ),
+    Command(
+        "robustness",
+        "robustness",
+        "ErK x ErC map of stability and peak reduction (Tables 3.2, 3.3, 3.6, 3.7)",
+    ),
+    Command(
+        "tune", "tune", "offline SPSA tuning of the VCO-based LQR with the RCO (thesis chapter 4)"
+    ),
 )
 
 DEFAULT_COMMAND = "demo"
 
 
-def _load_commands() -> dict[str, object]:
-    commands = {}
-    for module_name in COMMAND_MODULES:
-        module = importlib.import_module(f"vco_cosim.commands.{module_name}")
-        commands[module.NAME] = module
-    return commands
+def command_module(command: Command) -> ModuleType:
+    """The module of ``command`` (imported now, with its dependencies)."""
+    return importlib.import_module(f"vco_cosim.commands.{command.module}")
 
 
-def build_parser(commands: dict[str, object]) -> argparse.ArgumentParser:
+def _chosen(argv: Sequence[str]) -> Command | None:
+    """The command ``argv`` names (its first word that is not an option), if any."""
+    first = next((a for a in argv if not a.startswith("-")), None)
+    return next((c for c in COMMANDS if c.name == first), None)
+
+
+def build_parser(
+    chosen: Command | None = None,
+) -> tuple[argparse.ArgumentParser, ModuleType | None]:
+    """The parser, with the arguments of ``chosen`` only (the others are listed, not
+    loaded), and the module of ``chosen``."""
     parser = argparse.ArgumentParser(
         prog="vco-cosim",
         description="VCO-based model-free active vibration control by FMI co-simulation.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, module in commands.items():
-        p = sub.add_parser(name, help=module.HELP, description=module.HELP)
-        module.add_arguments(p)
-    return parser
+    module = None
+    for command in COMMANDS:
+        p = sub.add_parser(command.name, help=command.help, description=command.help)
+        if command == chosen:
+            module = command_module(command)
+            module.add_arguments(p)
+    return parser, module
 
 
 EXIT_ERROR = 2
@@ -146,17 +214,17 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _run(argv: Sequence[str] | None, label: list[str]) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    commands = _load_commands()
-    parser = build_parser(commands)
     if not argv:
         argv = [DEFAULT_COMMAND]
+    parser, module = build_parser(_chosen(argv))
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return 1
     label[0] = f"vco-cosim {args.command}"
+    assert module is not None  # argparse chose the command _chosen found
     try:
-        return int(commands[args.command].run(args) or 0)
+        return int(module.run(args) or 0)
     except VcoCosimError as exc:
         print(f"{label[0]}: error: {exc}", file=sys.stderr)
         return EXIT_ERROR
