@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from vco_cosim.cli import COMMANDS, command_module, main
+
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 SIGNALS = [(signal.SIGINT, 130), (signal.SIGTERM, 143)]
@@ -103,9 +105,9 @@ def short_config(tmp_path: Path, duration: float) -> Path:
 
 
 @pytest.mark.parametrize(("signum", "code"), SIGNALS)
-@pytest.mark.parametrize("module", ["vco_cosim.commands.run", "pandas"])
+@pytest.mark.parametrize("module", ["vco_cosim.commands.run", "numpy"])
 def test_signal_while_the_commands_load_is_one_line(tmp_path, signum, code, module) -> None:
-    proc = start(tmp_path, ["presets"], pause_at=module)
+    proc = start(tmp_path, ["run", "--help"], pause_at=module)
     wait_for_pause(proc)
     proc.send_signal(signum)
     rc, err = finish(proc)
@@ -160,8 +162,6 @@ def test_warnings_are_one_line_without_a_source_path(tmp_path) -> None:
 
 
 def test_the_handlers_of_the_caller_come_back_after_main(tmp_path) -> None:
-    from vco_cosim.cli import main
-
     before = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
     assert main(["presets", "--json"]) == 0
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
@@ -209,3 +209,47 @@ def test_ctrl_c_to_a_parallel_tune_keeps_the_old_folder_and_no_worker_complains(
     assert partial.name.startswith("T.partial-") and (partial / "history.csv").is_file()
     assert (old / "history.csv").read_text() == "trial,iteration,J\n0,0,1.0\n"
     assert hidden(tmp_path) == []
+
+
+HEAVY = ("numpy", "pandas", "scipy", "matplotlib", "fmpy", "control", "cvxpy", "pyarrow")
+
+
+def modules_after(argv: list[str]) -> set[str]:
+    """The modules a fresh interpreter holds after ``main(argv)`` (issue 12 item 3)."""
+    code = (
+        "import sys\n"
+        "from vco_cosim.cli import main\n"
+        "try:\n"
+        f"    main({argv!r})\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "print(' '.join(sorted(sys.modules)), file=sys.stderr)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT
+    )
+    return set(out.stderr.split())
+
+
+def test_help_imports_no_command_and_nothing_heavy() -> None:
+    loaded = modules_after(["--help"])
+    assert not {m.split(".")[0] for m in loaded} & set(HEAVY)
+    assert not [m for m in loaded if m.startswith("vco_cosim.commands.")]
+
+
+def test_a_command_loads_its_own_module_only() -> None:
+    loaded = modules_after(["presets", "--json"])
+    commands = {m for m in loaded if m.startswith("vco_cosim.commands.")}
+    assert commands <= {"vco_cosim.commands.presets", "vco_cosim.commands._common"}
+    assert "vco_cosim.commands.presets" in commands
+    assert not {m.split(".")[0] for m in loaded} & {"pandas", "scipy", "matplotlib"}
+
+
+@pytest.mark.parametrize("command", COMMANDS, ids=[c.name for c in COMMANDS])
+def test_the_command_table_matches_each_module_and_its_help_works(command, capsys) -> None:
+    module = command_module(command)
+    assert (command.name, command.help) == (module.NAME, module.HELP)
+    with pytest.raises(SystemExit) as exit_:
+        main([command.name, "--help"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out.startswith(f"usage: vco-cosim {command.name} ")

@@ -38,7 +38,6 @@ from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 from vco_cosim.analysis.linearize import linearize_fmu
 
@@ -118,6 +117,8 @@ def h1_estimate(
     nperseg = default_nperseg(fs, x.size) if nperseg is None else min(int(nperseg), x.size)
     noverlap = (3 * nperseg) // 4 if noverlap is None else int(noverlap)
     kw = dict(fs=fs, window=window, nperseg=nperseg, noverlap=noverlap, detrend=False)
+    import scipy.signal  # ~1 s to import: only where an estimate is made
+
     freq, sxx = scipy.signal.welch(x, **kw)
     _, syy = scipy.signal.welch(y, **kw)
     _, sxy = scipy.signal.csd(x, y, **kw)
@@ -140,6 +141,8 @@ def h1_expected(
     E[S_xy](f) = int |W(f - nu)|^2 H(nu) S_xx dnu, so the bias at a peak follows from the
     window alone; ``lobes`` bins of fs/nperseg either side are kept of the kernel.
     """
+    import scipy.signal
+
     w = scipy.signal.get_window(window, nperseg)
     pad = 8
     kernel = np.abs(np.fft.fft(w, pad * nperseg)) ** 2

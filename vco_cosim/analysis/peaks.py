@@ -23,7 +23,6 @@ from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
-import scipy.signal
 
 Interp = Literal["parabolic", "log-parabolic", "none"]
 Method = Literal["same_frequency", "peak_height"]
@@ -97,6 +96,8 @@ def find_peaks_db(
     if not finite.any():
         return []
     filled = np.where(finite, band, np.min(band[finite]) - 1e3)
+    import scipy.signal  # ~1 s to import: only where peaks are found
+
     idx, props = scipy.signal.find_peaks(filled, prominence=prominence_db)
     peaks = []
     for j, prom in zip(idx, props["prominences"], strict=True):

@@ -18,8 +18,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from vco_cosim.analysis.study import FrfStudy, frf_study
 from vco_cosim.commands._common import (
@@ -30,6 +29,9 @@ from vco_cosim.commands._common import (
 )
 from vco_cosim.cosim.isolation import call_isolated, isolation_options
 from vco_cosim.outputs import output_folder
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 NAME = "frf"
 HELP = "frequency response disturbance -> acceleration, open and closed loop, with peaks"
@@ -76,6 +78,8 @@ def write_study(study: FrfStudy, folder: Path, title: str) -> None:
     study.table().to_csv(folder / "frf.csv", index=False)
     study.peaks.assign(stable=study.stable).to_csv(folder / "peaks.csv", index=False)
     if study.estimate:
+        import pandas as pd
+
         pd.DataFrame(study.estimate).to_csv(folder / "frf_estimate.csv", index=False)
     plot_frf(
         study.freq_hz,

@@ -12,8 +12,6 @@ import json
 import math
 from pathlib import Path
 
-import pandas as pd
-
 from vco_cosim.commands._common import add_overwrite_arguments, overwrite_allowed
 from vco_cosim.cosim.isolation import call_isolated
 from vco_cosim.errors import ConfigError
@@ -64,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
     safe = {"inputs": [fmus_dir(), modelica_dir()], "overwrite": overwrite_allowed(args)}
     with output_folder(out, NAME, reuse_previous=True, **safe) as tmp:
         result = call_isolated(run_reproduction, args.id, tmp, {"quick": args.quick})
+        import pandas as pd
+
         table = pd.DataFrame(result.rows)
         table.to_csv(tmp / f"{args.id}.csv", index=False)
     _move_figures(result, tmp, out)

@@ -30,8 +30,6 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import pandas as pd
-
 from vco_cosim.commands._common import (
     add_config_arguments,
     config_inputs,
@@ -46,6 +44,8 @@ from vco_cosim.jsonutil import json_safe
 from vco_cosim.outputs import output_folder, resolve_target
 
 if TYPE_CHECKING:
+    import pandas as pd
+
     from vco_cosim.cosim.config import RigConfig
 
 NAME = "run"

@@ -25,8 +25,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import pandas as pd
-
 from vco_cosim.atomic import write_csv, write_json
 from vco_cosim.commands._common import add_overwrite_arguments, config_inputs, overwrite_allowed
 from vco_cosim.errors import ConfigError
@@ -198,6 +196,8 @@ def _tune(
 def _keep_partial_history(tmp: Path) -> bool:
     """After an interruption: merge the trials' histories so far into ``tmp/history.csv``;
     False (nothing worth keeping) when no trial recorded anything."""
+    import pandas as pd
+
     from vco_cosim.tuning.rco import merge_histories
 
     parts = [pd.read_csv(p) for p in sorted((tmp / TRIALS).glob("trial_*.csv"))]

@@ -35,7 +35,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-import scipy.signal as ss
 
 from vco_cosim.control.design import (
     register,
@@ -46,6 +45,7 @@ from vco_cosim.control.design import (
     take_float,
     take_floats,
 )
+from vco_cosim.control.discrete import tustin
 from vco_cosim.control.kalman import DEFAULT_NOISE_RATIO, kalman_gain
 from vco_cosim.control.lqr import closed_loop_design_poles, lqg_compensator, lqr_gain
 from vco_cosim.errors import DesignError, SimulationError, plain
@@ -175,9 +175,7 @@ class AdaptiveLQRController:
         """Tustin realisation (A, B, C, D) of the compensator for gain K(θ), state s."""
         k = self.gain(self._theta_applied if theta is None else theta)
         comp = lqg_compensator(self.plant, k, self.L)
-        ad, bd, cd, dd, _ = ss.cont2discrete(
-            (comp.A, comp.B, comp.C, comp.D), self.sample_time, "bilinear"
-        )
+        ad, bd, cd, dd = tustin(comp.A, comp.B, comp.C, comp.D, self.sample_time)
         return ad, bd, cd, dd
 
     def is_design_stable(self, theta: np.ndarray) -> bool:

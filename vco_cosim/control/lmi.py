@@ -14,9 +14,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg as sla
-import scipy.signal as ss
 from numpy.typing import NDArray
 
+from vco_cosim.control.discrete import zoh as discrete_zoh
 from vco_cosim.control.riccati import certified_poles, pow2
 
 Array = NDArray[np.float64]
@@ -315,7 +315,7 @@ def zoh(k: StateSpace, ts: float) -> StateSpace:
     Tustin maps them onto z ~ -1 (a marginal Nyquist mode; #3.2's sampled rig loop then has
     spectral radius 1.015), ZOH maps them to z ~ 0.
     """
-    ad, bd, cd, dd, _ = ss.cont2discrete((k.A, k.B, k.C, k.D), ts, "zoh")
+    ad, bd, cd, dd = discrete_zoh(k.A, k.B, k.C, k.D, ts)
     return StateSpace(*(np.asarray(m, dtype=float) for m in (ad, bd, cd, dd)))
 
 

@@ -31,9 +31,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal as ss
 from numpy.typing import NDArray
 
+from vco_cosim.control.discrete import tustin, zoh
 from vco_cosim.control.riccati import CareSolution, solve_care_scaled
 from vco_cosim.errors import DesignError
 from vco_cosim.vco.model import DesignPlant
@@ -69,8 +69,8 @@ def discretize(comp: Compensator, Ts: float, method: str = "tustin") -> Compensa
     """Discretise the compensator at Ts by Tustin (bilinear) or ZOH ("observer": estimator.py)."""
     if method not in DISCRETIZATIONS[:2]:
         raise DesignError(f"discretization must be one of {DISCRETIZATIONS}, got {method!r}")
-    scipy_method = "bilinear" if method == "tustin" else "zoh"
-    ad, bd, cd, dd, _ = ss.cont2discrete((comp.A, comp.B, comp.C, comp.D), Ts, scipy_method)
+    to_discrete = tustin if method == "tustin" else zoh
+    ad, bd, cd, dd = to_discrete(comp.A, comp.B, comp.C, comp.D, Ts)
     return Compensator(*(np.asarray(m, dtype=float) for m in (ad, bd, cd, dd)))
 
 

@@ -17,8 +17,8 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from vco_cosim.analysis.index import index_times
 from vco_cosim.atomic import atomic_path
+from vco_cosim.metrics import index_times
 
 __all__ = ["minmax_envelope", "plot_envelope", "plot_frf", "plot_index", "plot_timeseries"]
 
