@@ -1,11 +1,12 @@
 """`vco-cosim bench`: speed of the master against a naive fmpy loop, on the same FMUs.
 
 The rig is the coupled RCO (sdof.fmu) + proof-mass actuator (actuator.fmu) under white
-noise with the LQR-Manual + Kalman controller at 20 kHz. Three loops run in the same
-process: the project's master (compiled loop for the linear controller), the master's
-generic Python loop, and a naive loop - fmpy ``FMU2Slave`` ``setReal``/``doStep``/
-``getReal`` with Python lists and ``controller.step`` every step. The real-time factor is
-simulated time over wall time.
+noise with the LQR-Manual + Kalman controller at 20 kHz. The loop variants
+(:mod:`vco_cosim.commands._bench_variants`: ``fast``, ``fast-rk4``, ``python``,
+``fmpy-naive``, ``smc``, ``adaptive-lqr``, ``me-compiled``, ``me-cvode``) run in the same
+process, each for ``--variant-wall`` seconds and at least two runs (its best run counts);
+``rtf``, ``naive_rtf`` and ``python_rtf`` are those of ``fast``, ``fmpy-naive`` and
+``python``. The real-time factor is simulated time over wall time.
 
 FMU isolation (``vco_cosim.cosim.isolation``, what `run` and the other commands use): the
 compiled loop runs alternately here and in isolated workers until each variant has taken
@@ -15,6 +16,8 @@ of all), ``isolation_cpu_ratio`` the same by CPU time (steadier on a loaded mach
 ``isolation_overhead_s`` is what isolating a run adds: an isolated call that only hands
 back one run's record (fork, transfer, clean-up; the FMUs' instantiation moves to the worker
 and costs the same there).
+
+``--startup`` instead times the CLI's start-up (:mod:`vco_cosim.commands._bench_startup`).
 """
 
 from __future__ import annotations
@@ -22,20 +25,24 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from vco_cosim.commands._bench_variants import (
+    VARIANT_MIN_RUNS,
+    bench_dict,
+    format_variants,
+    variant_rows,
+)
 from vco_cosim.cosim import fastpath
 from vco_cosim.cosim.config import RigConfig
 from vco_cosim.cosim.isolation import call_isolated
 from vco_cosim.cosim.master import simulate
 from vco_cosim.cosim.rig import Rig, build_rig
 from vco_cosim.cosim.runner import design_from_config
-from vco_cosim.cosim.signals import disturbance_samples, rng_streams
 
 NAME = "bench"
 HELP = "steps per second and real-time factor of the master vs a naive fmpy loop"
@@ -49,7 +56,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--repeat",
         type=int,
         default=3,
-        help="runs per loop; the fastest counts, as with timeit (default 3)",
+        help="runs per --startup case; the fastest counts, as with timeit (default 3)",
+    )
+    parser.add_argument(
+        "--variant-wall",
+        type=float,
+        default=1.0,
+        help="seconds of wall time per loop variant at least (default 1; best run counts)",
     )
     parser.add_argument(
         "--isolation-wall",
@@ -57,78 +70,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=1.0,
         help="seconds of compiled-loop wall time per variant, in-process and isolated (1)",
     )
+    parser.add_argument(
+        "--startup",
+        action="store_true",
+        help="time the CLI start-up instead: --help, inspect, a 2 s run (CPU and wall)",
+    )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
 
 
 def bench_config(duration: float) -> RigConfig:
     """RCO + proof-mass actuator, white noise, LQR-Manual + Kalman filter, 20 kHz."""
-    return RigConfig.from_dict(
-        {
-            "simulation": {"step": 5e-5, "duration": duration, "seed": 1},
-            "structure": {"preset": "rco"},
-            "actuator": {"preset": "proof-mass"},
-            "disturbance": {"kind": "white-noise", "variance": 1.0},
-            "controller": {"kind": "lqr", "Q": [1.0, 1.0, 1.5, 1.0], "R": 1e-4},
-        },
-        source="bench",
-    )
-
-
-def naive_loop(rig: Rig, controller: Any, duration: float, h: float, seed: int) -> float:
-    """Wall time of the naive fmpy loop over ``duration`` (fresh instances of rig's FMUs)."""
-
-    with tempfile.TemporaryDirectory(prefix="vco-cosim-naive-") as tmp:
-        return _naive_loop(rig, controller, duration, h, seed, Path(tmp))
-
-
-def _naive_loop(
-    rig: Rig, controller: Any, duration: float, h: float, seed: int, tmp: Path
-) -> float:
-    from fmpy import extract
-    from fmpy.fmi2 import FMU2Slave
-
-    n = int(round(duration / h))
-    d = disturbance_samples(rig.disturbance, n, h, rng_streams(seed)[0])
-    slaves = []
-    for slave, params in (
-        (rig.structure, rig.structure_parameters),
-        (rig.actuator, rig.actuator_parameters),
-    ):
-        md = slave.md
-        fmu = FMU2Slave(
-            guid=md.guid,
-            unzipDirectory=extract(str(slave.path), str(tmp / slave.name)),
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName=f"naive-{slave.name}",
-        )
-        fmu.instantiate()
-        fmu.setupExperiment(startTime=0.0)
-        for name, value in params.items():
-            fmu.setReal([slave.variables[name].vr], [value])
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
-        slaves.append(fmu)
-    s, a = slaves
-    sp, ap = rig.structure_ports, rig.actuator_ports
-    s_out = [sp.vr("displacement"), sp.vr("velocity"), sp.vr("acceleration")]
-    s_in = [sp.vr("force_input"), sp.vr("disturbance_input")]
-    a_in = [ap.vr("command_input"), ap.vr("host_displacement"), ap.vr("host_velocity")]
-    a_out = [ap.vr("force_output")]
-    controller.reset()
-    t0 = time.perf_counter()
-    for k in range(n):
-        x, v, acc = s.getReal(s_out)
-        u = controller.step(acc)
-        a.setReal(a_in, [u, x, v])
-        (force,) = a.getReal(a_out)
-        s.setReal(s_in, [force, d[k]])
-        s.doStep(k * h, h)
-        a.doStep(k * h, h)
-    wall = time.perf_counter() - t0
-    for fmu in slaves:
-        fmu.terminate()
-        fmu.freeInstance()
-    return wall
+    return RigConfig.from_dict(bench_dict(duration), source="bench")
 
 
 def _timed_runs(rig: Rig, ctrl: Any, runs: int) -> list[tuple[float, float]]:
@@ -183,36 +135,35 @@ def _isolation_overhead(result: Any, repeat: int = 5) -> float:
     return min(walls)
 
 
-def measure(duration: float, repeat: int = 3, isolation_wall: float = 1.0) -> dict[str, Any]:
-    """Run the three loops (each ``repeat`` times, fastest counts) and the isolation
+def measure(
+    duration: float, variant_wall: float = 1.0, isolation_wall: float = 1.0
+) -> dict[str, Any]:
+    """Time the loop variants (``variant_wall`` s each at least) and the isolation
     comparison (``isolation_wall`` s per variant), and return the figures."""
     cfg = bench_config(duration)
     n = cfg.n_steps
     fastpath.load_library()  # compile (once) outside the timed region
+    variants = variant_rows(duration, variant_wall, VARIANT_MIN_RUNS)
+    timed = {r["name"]: r for r in variants if "rtf" in r}
     with build_rig(cfg) as rig:
         ctrl = design_from_config(cfg, rig)
-        fast = min((simulate(rig, ctrl) for _ in range(repeat)), key=lambda r: r.wall_time_s)
-        python = min(
-            (simulate(rig, ctrl, fast_path=False) for _ in range(repeat)),
-            key=lambda r: r.wall_time_s,
-        )
-        naive_wall = min(naive_loop(rig, ctrl, duration, cfg.step, cfg.seed) for _ in range(repeat))
+        fast = simulate(rig, ctrl)
+        python = simulate(rig, ctrl, fast_path=False)
         isolation = isolation_figures(cfg, rig, ctrl, fast, isolation_wall)
     agree = float(np.max(np.abs(fast.data["acceleration"] - python.data["acceleration"])))
-    wall = min(fast.wall_time_s, duration / isolation["in_process_rtf"])  # best of all runs
-    rtf = duration / wall
-    naive_rtf = duration / naive_wall
+    rtf = max(timed["fast"]["rtf"], isolation["in_process_rtf"])  # the best run of all
+    naive_rtf, python_rtf = timed["fmpy-naive"]["rtf"], timed["python"]["rtf"]
     return {
         "rtf": rtf,
         "naive_rtf": naive_rtf,
         "speedup": rtf / naive_rtf,
-        "steps_per_s": n / wall,
-        "naive_steps_per_s": n / naive_wall,
-        "python_rtf": duration / python.wall_time_s,
-        "python_steps_per_s": n / python.wall_time_s,
-        "us_per_step": 1e6 * wall / n,
-        "naive_us_per_step": 1e6 * naive_wall / n,
-        "repeat": repeat,
+        "steps_per_s": n * rtf / duration,
+        "naive_steps_per_s": n * naive_rtf / duration,
+        "python_rtf": python_rtf,
+        "python_steps_per_s": n * python_rtf / duration,
+        "us_per_step": 1e6 * duration / rtf / n,
+        "naive_us_per_step": 1e6 * duration / naive_rtf / n,
+        "variant_wall_s": variant_wall,
         "fast_path": fast.fast_path,
         "fast_vs_python_max_abs_diff": agree,
         "duration_s": duration,
@@ -221,28 +172,19 @@ def measure(duration: float, repeat: int = 3, isolation_wall: float = 1.0) -> di
         "rig": "rco (sdof.fmu) + proof-mass (actuator.fmu), CS",
         "controller": "lqr (LQR-Manual) + Kalman filter",
         "fmus": [str(Path(rig.structure.path).name), str(Path(rig.actuator.path).name)],
+        "variants": variants,
         **isolation,
     }
 
 
 def format_table(r: dict[str, Any]) -> str:
-    rows = [
-        (
-            "master" + (" (compiled loop)" if r["fast_path"] else " (Python loop)"),
-            r["steps_per_s"],
-            r["rtf"],
-        ),
-        ("master, compiled loop, isolated", r["isolated_steps_per_s"], r["isolated_rtf"]),
-        ("master, generic Python loop", r["python_steps_per_s"], r["python_rtf"]),
-        ("naive fmpy loop", r["naive_steps_per_s"], r["naive_rtf"]),
-    ]
     lines = [
         f"{r['rig']}, {r['controller']}, h = {r['step_s']:g} s, "
-        f"{r['duration_s']:g} s simulated, best of {r['repeat']} runs",
-        f"{'loop':32s} {'steps/s':>12s} {'RTF':>8s}",
+        f"{r['duration_s']:g} s simulated; each variant >= {r['variant_wall_s']:g} s of wall "
+        "and >= 2 runs, best run counts",
+        format_variants(r["variants"]),
+        f"speedup of the master over the naive loop: {r['speedup']:.1f}x",
     ]
-    lines += [f"{name:32s} {sps:12.0f} {rtf:8.1f}" for name, sps, rtf in rows]
-    lines.append(f"speedup over the naive loop: {r['speedup']:.1f}x")
     here, isolated = r["isolation_wall_s"]
     lines.append(
         f"FMU isolation: compiled loop at {r['isolation_ratio']:.3f}x its in-process speed "
@@ -263,6 +205,14 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--repeat must be >= 1, got {args.repeat}")
     if not args.isolation_wall > 0:
         raise ConfigError(f"--isolation-wall must be > 0, got {args.isolation_wall}")
-    result = measure(args.duration, args.repeat, args.isolation_wall)
+    if not args.variant_wall >= 0:
+        raise ConfigError(f"--variant-wall must be >= 0, got {args.variant_wall}")
+    if args.startup:
+        from vco_cosim.commands._bench_startup import format_startup, measure_startup
+
+        rows = measure_startup(args.repeat)
+        print(json.dumps({"startup": rows}, indent=2) if args.json else format_startup(rows))
+        return 0
+    result = measure(args.duration, args.variant_wall, args.isolation_wall)
     print(json.dumps(result, indent=2) if args.json else format_table(result))
     return 0
