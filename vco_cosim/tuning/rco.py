@@ -41,8 +41,9 @@ from vco_cosim.errors import ConfigError, DesignError, plain
 from vco_cosim.report.plots import save_png
 from vco_cosim.tomlfile import read_toml
 from vco_cosim.tuning.exact_loss import finite_horizon_expected_loss
+from vco_cosim.tuning.fast_loss import loss_outputs
 from vco_cosim.tuning.gains import TABLE_4_2, OfflineSettings, Parametrization
-from vco_cosim.tuning.linear_rig import LinearRig, limit_blas_threads, simulate_linear
+from vco_cosim.tuning.linear_rig import LinearRig, limit_blas_threads
 from vco_cosim.tuning.spsa import SPSA
 from vco_cosim.vco.model import design_plant
 from vco_cosim.vco.params import ActuatorParams, VCOParams
@@ -183,10 +184,8 @@ class RcoLoss:
         n = self.lin.n_steps(self.duration)
         if self.mode == "exact":
             return exact_loss(self.lin, controller, n, self.weights)
-        run = simulate_linear(
-            self.lin, controller, self.duration, seed=seed, columns=("acceleration", "control")
-        )
-        return loss_418(run["acceleration"], run["control"], *self.weights)
+        y = loss_outputs(self.lin, controller, self.duration, seed)  # same as simulate_linear
+        return loss_418(y[:, 1], y[:, 2], *self.weights)
 
     def expected(self, theta: np.ndarray) -> float:
         """The exact expected J at θ (needs the linear rig)."""
