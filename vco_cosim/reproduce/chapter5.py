@@ -46,7 +46,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-import scipy.signal as sg
 
 from vco_cosim.reproduce import Reproduction, reproduction
 
@@ -87,6 +86,8 @@ def config(label: str, duration: float) -> Any:
 
 def band_limited(n: int, seed: int, fc: float = 1000.0) -> np.ndarray:
     """Unit white Gaussian noise through a 4th-order Butterworth low-pass at fc (n + 1)."""
+    import scipy.signal as sg
+
     b, a = sg.butter(4, fc, fs=FS)
     w = np.random.default_rng([int(seed), 5, 3]).standard_normal(n + 1 + WARMUP)
     return sg.lfilter(b, a, w)[WARMUP:]
@@ -164,6 +165,8 @@ def _sum_l(y: np.ndarray) -> float:
 def filtered_variance(lin: Any, controller: Any, fc: float = 1000.0) -> float:
     """Stationary E[a²] of a linear rig (held disturbance) driven by the band-limited noise
     of :func:`band_limited` (the filter's states appended to the loop; exact)."""
+    import scipy.signal as sg
+
     from vco_cosim.tuning.exact_loss import stationary_output_variance
 
     a, b, c, _ = lin.model.close(controller)
