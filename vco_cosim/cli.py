@@ -29,7 +29,7 @@ BUILD_FMUS_HELP = (
     "Build the FMUs listed in modelica/build.toml (pymoca -> CasADi C -> FMI 2.0 ME+CS), "
     "or --check that the checked-in FMUs match their Modelica sources."
 )
-BENCH_HELP = "steps per second and real-time factor of the master vs a naive fmpy loop"
+BENCH_HELP = "speed of each loop variant (us/step, RTF) on one run, or of the CLI start-up"
 
 
 class Command(NamedTuple):

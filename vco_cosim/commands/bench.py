@@ -45,7 +45,7 @@ from vco_cosim.cosim.rig import Rig, build_rig
 from vco_cosim.cosim.runner import design_from_config
 
 NAME = "bench"
-HELP = "steps per second and real-time factor of the master vs a naive fmpy loop"
+HELP = "speed of each loop variant (us/step, RTF) on one run, or of the CLI start-up"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
