@@ -13,6 +13,7 @@ disturbance); each controller's exact E[J] on the RCO and its ratio to LQR-Manua
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from pathlib import Path
@@ -212,7 +213,9 @@ def log_tuned_weights(folder: Path) -> dict[str, tuple[float, ...]]:
     return {"LQR-SPSA (log ψ, beyond4.8)": tuple(float(v) for v in psi)}
 
 
+@functools.cache
 def _plants() -> dict[str, Any]:
+    """The linearised RCO and Structure#5 rigs (built once per process)."""
     from vco_cosim.analysis.linear_rig import linear_rig_model
     from vco_cosim.cosim.rig import build_rig
 
@@ -293,11 +296,12 @@ def per_trial_rows(history_csv: Path) -> list[dict[str, Any]]:
     last = hist.sort_values("iteration").groupby("trial").tail(1)
     psis = last[["q1", "q2", "q3", "q4", "r"]].to_numpy()
     f, plants = _grid(), _plants()
+    open_dbs = {s_label: frf_db(_frf(plant, None, f)) for s_label, plant in plants.items()}
     out: dict[tuple[str, float], list[float]] = {}
     for psi in psis:
         ctrl = design_controller("lqr", {"Q": list(psi[:4]), "R": float(psi[4])}, 5e-5)
         for s_label, plant in plants.items():
-            open_db = frf_db(_frf(plant, None, f))
+            open_db = open_dbs[s_label]
             table = peak_table(f, open_db, frf_db(_frf(plant, ctrl, f)), 50, 1000, 3.0)
             for nominal in PEAKS[s_label]:
                 hit = table.iloc[int(np.argmin(np.abs(table["peak_hz"] - nominal)))]
