@@ -253,7 +253,7 @@ def test_library_structures_have_feedthrough_only_in_acceleration() -> None:
 
 
 def test_doStep_uses_ceil_h_over_max_step_rk4_substeps(built: Path, open_fmu) -> None:
-    one, many = open_fmu(built / "sdof.fmu"), open_fmu(built / "sdof.fmu")
+    one, many = open_fmu(built / "sdof_rk4.fmu"), open_fmu(built / "sdof_rk4.fmu")
     for f in (one, many):
         f.start()
         f.set(F_disturbance=1.0)
@@ -263,7 +263,7 @@ def test_doStep_uses_ceil_h_over_max_step_rk4_substeps(built: Path, open_fmu) ->
     a, b = one.get("q", "qd"), many.get("q", "qd")
     np.testing.assert_allclose(a, b, rtol=1e-13)
     # one long step (1000 substeps) is as accurate as the analytic solution allows
-    long = open_fmu(built / "sdof.fmu")
+    long = open_fmu(built / "sdof_rk4.fmu")
     long.start()
     long.set(F_disturbance=1.0)
     long.fmu.doStep(0.0, 1e-2)

@@ -37,6 +37,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="build nothing; exit 1 listing every FMU that is missing or stale",
     )
+    parser.add_argument(
+        "--stepping",
+        choices=("exact", "rk4"),
+        default=None,
+        help="CS doStep integrator for every FMU, overriding build.toml: rk4 substeps, or "
+        "the exact discretisation wherever the model is linear time-invariant",
+    )
     add_overwrite_arguments(parser)
 
 
@@ -68,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     # the folder is updated in place, FMU by FMU; its manifest.json marks it as ours
     inputs = [toml, Path(toml).parent]
     prepare_folder_in_place(out, NAME, inputs=inputs, overwrite=overwrite_allowed(args))
-    results = build_all(toml, out, only=args.only)
+    results = build_all(toml, out, only=args.only, stepping=args.stepping)
     total = sum(r.seconds for r in results)
     print(f"built {len(results)} FMU(s) into {out} in {total:.1f} s")
     return 0

@@ -9,7 +9,10 @@ built and the earlier entries of the others.
 from __future__ import annotations
 
 import functools
+import hashlib
 import io
+import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -62,9 +65,27 @@ def tool_versions() -> dict[str, str]:
     return {"pymoca": pymoca.__version__, "casadi": casadi.__version__, "gcc": gcc}
 
 
-def template_tag() -> str:
-    """The builder's C template identity: version tag + hash of the wrapper source."""
-    return f"{codegen.TEMPLATE_VERSION}:{mf.file_hash(codegen.C_DIR / 'vco_fmi2.c')}"
+def template_tag(stepping: str | None = None) -> str:
+    """The builder's C template identity: version tag, hash of the wrapper sources and the
+    stepping asked for (None: build.toml's own choice)."""
+    sources = ":".join(mf.file_hash(codegen.C_DIR / f) for f in codegen.WRAPPER_FILES[:3])
+    return f"{codegen.TEMPLATE_VERSION}:{sources}:stepping={stepping or 'toml'}"
+
+
+def resolve_stepping(entry: mf.FmuEntry, ode: ExplicitOde, override: str | None) -> str:
+    """The CS stepping of one FMU: the entry's (build.toml), else exact where the model is
+    provably linear time-invariant, else rk4. ``override`` (``build-fmus --stepping``) wins:
+    "rk4" everywhere, "exact" wherever possible. An explicit "exact" in build.toml on a
+    model that is not LTI is an error naming the model."""
+    lti = codegen.is_linear_time_invariant(ode)
+    if entry.stepping == "exact" and not lti:
+        raise BuildError(
+            f'model {entry.name}: stepping = "exact" needs a linear time-invariant model, '
+            f"and {entry.class_name} is not (der(x) depends on time or nonlinearly on x, u)"
+        )
+    if override == "rk4" or (override is None and entry.stepping == "rk4"):
+        return "rk4"
+    return "exact" if lti else "rk4"
 
 
 def _check_ports(entry: mf.FmuEntry, ode: ExplicitOde, toml: Path) -> None:
@@ -109,12 +130,20 @@ def _zip_folder(folder: Path) -> bytes:
 
 
 def build_one(
-    build: mf.BuildManifest, entry: mf.FmuEntry, out_dir: Path, files: list[Path]
+    build: mf.BuildManifest,
+    entry: mf.FmuEntry,
+    out_dir: Path,
+    files: list[Path],
+    stepping: str | None = None,
 ) -> BuildResult:
-    """Build ``entry`` into ``out_dir/<name>.fmu``; raise BuildError on any problem."""
+    """Build ``entry`` into ``out_dir/<name>.fmu``; raise BuildError on any problem.
+
+    ``stepping`` overrides the entry's CS stepping (for every model it is possible on:
+    "rk4" always, "exact" only on LTI models)."""
     t0 = time.perf_counter()
     ode = load_ode(entry.name, entry.class_name, files)
     _check_ports(entry, ode, build.path)
+    chosen = resolve_stepping(entry, ode, stepping)
     ident = codegen.model_identifier(entry.name)
     spec = codegen.FmuSpec(
         name=entry.name,
@@ -123,6 +152,7 @@ def build_one(
         max_step=entry.max_step,
         stop_time=entry.stop_time,
         step_size=entry.step_size,
+        stepping=chosen,
     )
     tools = tool_versions()
     with tempfile.TemporaryDirectory(prefix=f"vco-build-{ident}-") as tmp:
@@ -157,7 +187,8 @@ def build_one(
         "fmi_types": list(mf.FMI_TYPES),
         "guid": guid,
         "max_step": entry.max_step,
-        "source_sha256": mf.source_hash(build, entry, template_tag()),
+        "stepping": chosen,
+        "source_sha256": mf.source_hash(build, entry, template_tag(stepping)),
         "fmu_sha256": mf.file_hash(target),
         "tools": dict(tools),
         "sizes": {
@@ -175,8 +206,12 @@ def build_all(
     out_dir: Path,
     only: list[str] | None = None,
     progress: Callable[[str], None] | None = None,
+    stepping: str | None = None,
 ) -> list[BuildResult]:
     """Build the FMUs of ``toml`` (or only those named) into ``out_dir``.
+
+    ``stepping`` ("rk4" or "exact") overrides build.toml: "rk4" for every FMU, "exact" for
+    the provably LTI ones (the others keep RK4).
 
     Continues past a failing model, then raises one BuildError naming every failure (the
     manifest still records the FMUs that built).
@@ -198,7 +233,7 @@ def build_all(
     for k, entry in enumerate(todo, 1):
         say(f"[{k}/{len(todo)}] {entry.name} ({entry.class_name}) ...")
         try:
-            res = build_one(build, entry, out_dir, files)
+            res = build_one(build, entry, out_dir, files, stepping)
         except BuildError as exc:
             errors.append(str(exc))
             say(f"[{k}/{len(todo)}] {entry.name}: FAILED")
@@ -224,3 +259,33 @@ def build_all(
 def check_all(toml: Path, out_dir: Path) -> list[str]:
     """Stale or missing FMUs of ``out_dir`` against ``toml`` (empty: up to date)."""
     return mf.check(mf.read_build_manifest(toml), Path(out_dir), template_tag())
+
+
+def library_variant_dir(stepping: str = "rk4") -> Path:
+    """The library FMUs (modelica/build.toml) built with ``stepping`` for every FMU where
+    possible, in a per-user cache folder keyed by the sources' hash; built on first use
+    into a temporary folder renamed into place (a concurrent or failed build leaves no
+    half-written folder). For baselines such as the bench's ``fast-rk4``."""
+    from vco_cosim.paths import modelica_dir, user_cache_dir
+
+    if stepping not in codegen.STEPPINGS:
+        raise BuildError(f"stepping must be one of {', '.join(codegen.STEPPINGS)}: {stepping}")
+    toml = modelica_dir() / "build.toml"
+    build = mf.read_build_manifest(toml)
+    key = hashlib.sha256()
+    for entry in build.fmus:
+        key.update(mf.source_hash(build, entry, template_tag(stepping)).encode())
+    parent = user_cache_dir("fmu-variants")
+    folder = parent / f"{stepping}-{key.hexdigest()[:16]}"
+    if (folder / mf.MANIFEST_NAME).is_file():
+        return folder
+    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}-", dir=parent))
+    try:
+        build_all(toml, staging, progress=lambda msg: None, stepping=stepping)
+        os.rename(staging, folder)
+    except OSError:
+        if not (folder / mf.MANIFEST_NAME).is_file():
+            raise
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return folder

@@ -21,11 +21,21 @@ import casadi as ca
 from vco_cosim.fmu.modelica_ode import ExplicitOde
 
 #: Version of the C wrapper and of the code layout; part of every FMU's source hash.
-TEMPLATE_VERSION = "vco-fmi2-1"
+TEMPLATE_VERSION = "vco-fmi2-2"
 
 C_DIR = Path(__file__).with_name("c")
-WRAPPER_FILES = ("vco_fmi2.c", "fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
-SOURCE_FILES = ("vco_fmi2.c", "model_casadi.c")  # compiled (listed in <SourceFiles>)
+WRAPPER_FILES = (
+    "vco_fmi2.c",
+    "exact_step.c",
+    "exact_step.h",
+    "fmi2Functions.h",
+    "fmi2FunctionTypes.h",
+    "fmi2TypesPlatform.h",
+)
+#: compiled (listed in <SourceFiles>)
+SOURCE_FILES = ("vco_fmi2.c", "exact_step.c", "model_casadi.c")
+#: CS doStep integrators: exact discretisation (LTI models only) or RK4 substeps
+STEPPINGS = ("exact", "rk4")
 
 
 @dataclass
@@ -38,12 +48,28 @@ class FmuSpec:
     max_step: float = 1e-5
     stop_time: float = 1.0
     step_size: float = 5e-5
+    stepping: str = "rk4"
 
 
 def model_identifier(name: str) -> str:
     """A C identifier for the FMU (``sdof``, ``plate_s4``)."""
     ident = re.sub(r"\W", "_", name)
     return ident if re.match(r"[A-Za-z_]", ident) else f"m_{ident}"
+
+
+def is_linear_time_invariant(ode: ExplicitOde) -> bool:
+    """True when der(x) = A x + B u + c with A, B, c free of t, x and u (parameters only).
+
+    Proven symbolically: der(x) does not depend on t, and its Jacobian with respect to
+    (x, u) depends on none of t, x, u (so f is affine in (x, u) for every parameter value).
+    """
+    xu = ca.vertcat(ode.x, ode.u)
+    if ode.xdot.numel() == 0:
+        return True
+    if ca.depends_on(ode.xdot, ode.t):
+        return False
+    jac = ca.jacobian(ode.xdot, xu)
+    return not ca.depends_on(jac, ca.vertcat(ode.t, xu))
 
 
 def _num(value: float) -> str:
@@ -88,8 +114,10 @@ def write_model_header(ode: ExplicitOde, spec: FmuSpec, guid: str, folder: Path)
         f"#define VCO_NP {npar}\n#define VCO_NPC {npc}\n",
         f"#define VCO_NI {len(ode.integer_constants)}\n",
         f"#define VCO_NB {len(ode.boolean_constants)}\n",
-        "/* largest internal RK4 step of fmi2DoStep [s] */\n",
-        f"#define VCO_MAX_STEP {_num(spec.max_step)}\n\n",
+        "/* largest internal RK4 step of fmi2DoStep [s] (VCO_STEPPING_EXACT 0) */\n",
+        f"#define VCO_MAX_STEP {_num(spec.max_step)}\n",
+        "/* 1: fmi2DoStep by the exact discretisation of the LTI model (exact_step.h) */\n",
+        f"#define VCO_STEPPING_EXACT {int(spec.stepping == 'exact')}\n\n",
     ]
     for key in ("rhs", "ode", "fwd", "start"):
         lines.append(f"#define VCO_{key.upper()} {ident}_{key}\n")
@@ -282,6 +310,18 @@ def _unknowns_xml(tag: str, items: list[tuple[int, list[int]]]) -> str:
     return f"    <{tag}>\n{''.join(rows)}    </{tag}>\n"
 
 
+def _stepping_text(spec: FmuSpec) -> str:
+    if spec.stepping == "exact":
+        return (
+            "stepping = exact: exact discretisation of the linear time-invariant ODE "
+            "(zero-/first-order hold, augmented matrix exponential cached per step size)"
+        )
+    return (
+        f"stepping = rk4: classical RK4 in ceil(h/max_step) equal substeps, "
+        f"max_step = {spec.max_step:g} s"
+    )
+
+
 def model_description(
     ode: ExplicitOde, spec: FmuSpec, guid: str, tools: dict[str, str], timestamp: str
 ) -> str:
@@ -292,10 +332,9 @@ def model_description(
     desc = (
         f"{spec.description or ode.description or ode.class_name}. "
         f"Modelica class {ode.class_name}, built by vco-cosim build-fmus. "
-        f"Co-Simulation: classical RK4 in ceil(h/max_step) equal substeps, "
-        f"max_step = {spec.max_step:g} s; inputs held over the step, or linear with the slope "
-        f"set by fmi2SetRealInputDerivatives (order 1). Model Exchange: explicit ODE, "
-        f"no events."
+        f"Co-Simulation: {_stepping_text(spec)}; inputs held over the step, or linear with "
+        f"the slope set by fmi2SetRealInputDerivatives (order 1). Model Exchange: explicit "
+        f"ODE, no events."
     )
     tool = (
         f"vco-cosim build-fmus {TEMPLATE_VERSION} (pymoca {tools.get('pymoca', '?')}, "
@@ -379,8 +418,9 @@ def write_sources(
         TEMPLATE_VERSION,
         md_template,
         (folder / "model_casadi.c").read_text(encoding="utf-8"),
-        (folder / "vco_fmi2.c").read_text(encoding="utf-8"),
+        *((folder / name).read_text(encoding="utf-8") for name in WRAPPER_FILES[:3]),
         _num(spec.max_step),
+        spec.stepping,
     )
     write_model_header(ode, spec, guid, folder)
     md = model_description(ode, spec, guid, tools, utc_timestamp())
@@ -393,6 +433,7 @@ __all__ = [
     "model_description",
     "model_identifier",
     "model_structure",
+    "is_linear_time_invariant",
     "variables",
     "write_sources",
 ]

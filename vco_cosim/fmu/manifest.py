@@ -29,7 +29,10 @@ _ENTRY_KEYS = {
     "ports",
     "stop_time",
     "step_size",
+    "stepping",
 }
+#: CS doStep integrators a build.toml entry may ask for (absent: exact where provable)
+STEPPINGS = ("exact", "rk4")
 
 
 @dataclass
@@ -44,6 +47,7 @@ class FmuEntry:
     ports: dict[str, str] = field(default_factory=dict)
     stop_time: float = 1.0
     step_size: float = 5e-5
+    stepping: str | None = None  # None: exact where the model is provably LTI, else rk4
     raw: dict[str, Any] = field(default_factory=dict)
 
 
@@ -101,6 +105,9 @@ def read_build_manifest(path: Path) -> BuildManifest:
             if not isinstance(value, int | float) or isinstance(value, bool) or value <= 0:
                 raise BuildError(f"{where}: '{key}' must be a positive number")
             floats[key] = float(value)
+        stepping = raw.get("stepping")
+        if stepping is not None and stepping not in STEPPINGS:
+            raise BuildError(f"{where}: 'stepping' must be one of {', '.join(STEPPINGS)}")
         ports = raw.get("ports", {})
         if not isinstance(ports, dict) or not all(isinstance(v, str) for v in ports.values()):
             raise BuildError(f"{where}: 'ports' must map port roles to variable names")
@@ -111,6 +118,7 @@ def read_build_manifest(path: Path) -> BuildManifest:
                 role=raw["role"],
                 description=str(raw.get("description", "")),
                 ports=dict(ports),
+                stepping=stepping,
                 raw=raw,
                 **floats,
             )

@@ -19,11 +19,12 @@ Every line is linear, so the step is ``r_{k+1} = A r_k + B [u_k, d_k, d_{k+1}]``
 vectors. Closing the loop with a discrete controller gives one state-space driven by
 ``[d_k, d_{k+1}, n_k]`` (n: sensor noise), simulated by a small compiled kernel (``c/dss.c``).
 
-For the project's FMUs the discretisation is not expm but the exact map of their CS doStep
-(classical RK4 in ceil(h / max_step) substeps, max_step from fmus/manifest.json matched by
-file name and GUID, :func:`rk4_map`), so the fast path equals the FMU co-simulation for the
-same seed to rounding (~1e-14 relative, tests/tuning/test_linear_rig.py); other FMUs are
-integrated exactly. :func:`check_against_master` measures the agreement at run time, so a
+For the project's FMUs the discretisation is the map of their CS doStep, read from
+fmus/manifest.json (matched by file name and GUID): ``stepping = "exact"`` FMUs discretise
+exactly (the expm above), ``stepping = "rk4"`` ones integrate with classical RK4 in
+ceil(h / max_step) substeps (:func:`rk4_map`). So the fast path equals the FMU
+co-simulation for the same seed to rounding (tests/tuning/test_linear_rig.py); other FMUs
+are integrated exactly. :func:`check_against_master` measures the agreement at run time, so a
 rig that is not linear time-invariant is caught.
 """
 
@@ -317,8 +318,9 @@ def controller_matrices(controller: Any | None) -> tuple[np.ndarray, ...]:
 
 
 def fmu_substeps(slave: Any, h: float) -> int | None:
-    """RK4 substeps of one doStep of h for an FMU built by this project (found in the FMU
-    manifest by file name and GUID), else None (unknown integrator: integrate exactly)."""
+    """RK4 substeps of one doStep of h for an RK4-stepping FMU built by this project (found
+    in the FMU manifest by file name and GUID), else None (exact stepping, or an unknown
+    integrator: integrate exactly)."""
     import math
 
     from vco_cosim.fmu.manifest import read_fmu_manifest
@@ -327,7 +329,9 @@ def fmu_substeps(slave: Any, h: float) -> int | None:
     manifest = read_fmu_manifest(path.parent) or {}
     guid = getattr(getattr(slave, "md", None), "guid", None)
     for entry in manifest.get("fmus", []):
-        if entry.get("file") == path.name and entry.get("guid") == guid and entry.get("max_step"):
+        if entry.get("file") != path.name or entry.get("guid") != guid:
+            continue
+        if entry.get("stepping", "rk4") == "rk4" and entry.get("max_step"):
             return max(1, math.ceil(h / float(entry["max_step"]) - 1e-9))
     return None
 

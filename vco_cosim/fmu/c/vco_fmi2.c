@@ -10,11 +10,15 @@
  * the Boolean constants. Every Real variable lives in Instance.r[], indexed by its value
  * reference; der(x), z and pc are recomputed lazily when read after a change.
  *
- * Co-Simulation: fmi2DoStep integrates over [t, t+h] with classical fourth-order
- * Runge-Kutta in n = ceil(h / VCO_MAX_STEP) equal substeps (at least one). Inputs are held
- * over the step, or - after fmi2SetRealInputDerivatives with order 1 - follow
- * u(t + s) = u(t) + du * s over the step. At the end of the step the input is left at its
- * end value u(t) + du * h and the slope is reset to zero (held from then on).
+ * Co-Simulation: inputs are held over the step, or - after fmi2SetRealInputDerivatives
+ * with order 1 - follow u(t + s) = u(t) + du * s over the step. At the end of the step the
+ * input is left at its end value u(t) + du * h and the slope is reset to zero (held from
+ * then on). fmi2DoStep advances over [t, t+h] either
+ *   - (VCO_STEPPING_EXACT = 0) with classical fourth-order Runge-Kutta in
+ *     n = ceil(h / VCO_MAX_STEP) equal substeps (at least one), or
+ *   - (VCO_STEPPING_EXACT = 1, linear time-invariant models only: the builder proves
+ *     f(t, x, u, p) = A x + B u + c) by the exact discretisation of that ODE for
+ *     the held (zero-order hold) or ramped (first-order hold) input, see exact_step.c.
  * Model Exchange: no event indicators, no discrete states; the integrator of the
  * importer calls fmi2GetDerivatives.
  * fmi2GetDirectionalDerivative uses the CasADi forward derivative of f and g with respect
@@ -30,6 +34,9 @@
 #include "fmi2Functions.h"
 #include "model.h"
 #include "model_casadi.h"
+#if VCO_STEPPING_EXACT
+#include "exact_step.h"
+#endif
 
 #define VCO_NR (2 * VCO_NX + VCO_NU + VCO_NZ + VCO_NP + VCO_NPC)
 #define OFF_X 0
@@ -76,6 +83,9 @@ typedef struct {
     double xt[AT_LEAST_1(VCO_NX)];
     double k[4][AT_LEAST_1(VCO_NX)];
     double ut[AT_LEAST_1(VCO_NU)];
+#if VCO_STEPPING_EXACT
+    StepMapCache maps; /* exact step maps per distinct h (not part of the FMU state) */
+#endif
 } Instance;
 
 static void log_msg(Instance *inst, fmi2Status status, const char *category, const char *fmt,
@@ -122,6 +132,66 @@ static int eval_rhs(Instance *inst, double t, const double *x, const double *u, 
     return VCO_RHS(inst->arg, inst->res, inst->iw, inst->w, 0);
 }
 
+#if VCO_STEPPING_EXACT
+/* h * [[A, B, c, 0], [0, 0, 0, I], [0, 0, 0, 0]] into m (VCO_NA x VCO_NA). Columns of A
+ * and B come from the CasADi forward derivative (exact for the affine f, no differencing);
+ * c = f(t, 0, 0, p). */
+static int augmented_matrix(Instance *inst, double h, double *m) {
+    double zx[AT_LEAST_1(VCO_NX)], zu[AT_LEAST_1(VCO_NU)], col[AT_LEAST_1(VCO_NX)];
+    double dx[AT_LEAST_1(VCO_NX)], du[AT_LEAST_1(VCO_NU)], dz[AT_LEAST_1(VCO_NZ)];
+    int i, j;
+    memset(zx, 0, sizeof zx);
+    memset(zu, 0, sizeof zu);
+    memset(m, 0, sizeof(double) * VCO_NA * VCO_NA);
+    for (j = 0; j < VCO_NX + VCO_NU; j++) {
+        memset(dx, 0, sizeof dx);
+        memset(du, 0, sizeof du);
+        if (j < VCO_NX)
+            dx[j] = 1.0;
+        else
+            du[j - VCO_NX] = 1.0;
+        inst->arg[0] = &inst->s.time;
+        inst->arg[1] = zx;
+        inst->arg[2] = zu;
+        inst->arg[3] = inst->s.r + OFF_P;
+        inst->arg[4] = dx;
+        inst->arg[5] = du;
+        inst->res[0] = col;
+        inst->res[1] = dz;
+        if (VCO_FWD(inst->arg, inst->res, inst->iw, inst->w, 0)) return 1;
+        for (i = 0; i < VCO_NX; i++) m[i * VCO_NA + j] = h * col[i];
+    }
+    if (eval_rhs(inst, inst->s.time, zx, zu, col)) return 1;
+    for (i = 0; i < VCO_NX; i++) m[i * VCO_NA + VCO_NX + VCO_NU] = h * col[i];
+    for (i = 0; i < VCO_NW; i++) m[(VCO_NX + i) * VCO_NA + VCO_NX + VCO_NW + i] = h;
+    return 0;
+}
+
+/* The cached map (top rows of exp(M h)) for step h, computed on first use. */
+static const double *step_map(Instance *inst, double h) {
+    StepMapCache *c = &inst->maps;
+    double *a = c->work[0], *e = c->work[1];
+    int k;
+    for (k = 0; k < c->count; k++)
+        if (c->h[k] == h) return c->map[k];
+    k = c->next;
+    if (augmented_matrix(inst, h, a)) return NULL;
+    if (vco_expm(VCO_NA, a, e, c->work[2], c->scale)) return NULL;
+    memcpy(c->map[k], e, sizeof(double) * VCO_NX * VCO_NA);
+    c->h[k] = h;
+    c->next = (k + 1) % VCO_NMAPS;
+    if (c->count < VCO_NMAPS) c->count++;
+    return c->map[k];
+}
+
+static void invalidate_maps(Instance *inst) {
+    inst->maps.count = 0;
+    inst->maps.next = 0;
+}
+#else
+static void invalidate_maps(Instance *inst) { (void)inst; }
+#endif
+
 /* Recompute der(x), z and pc from the current time, states, inputs and parameters. */
 static int update(Instance *inst) {
     double *r = inst->s.r;
@@ -155,6 +225,7 @@ static void set_defaults(Instance *inst) {
     memcpy(inst->s.r, VCO_REAL_START, sizeof(double) * VCO_NR);
     inst->s.dirty = 1;
     inst->s.mode = MODE_INSTANTIATED;
+    invalidate_maps(inst);
     apply_state_starts(inst);
 }
 
@@ -275,6 +346,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     if (inst->s.mode != MODE_INITIALIZATION)
         return fail(inst, "fmi2ExitInitializationMode", "not in initialization mode");
     apply_state_starts(inst);
+    invalidate_maps(inst); /* parameters are fixed from here on */
     if (update(inst)) return fail(inst, "fmi2ExitInitializationMode", "evaluation failed");
     inst->s.mode = MODE_RUNNING;
     return fmi2OK;
@@ -339,6 +411,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
             if (!before_init)
                 return fail(inst, "fmi2SetReal",
                             "parameter (value reference %u) is fixed after initialization", v);
+            invalidate_maps(inst);
         } else {
             return fail(inst, "fmi2SetReal", "value reference %u is not settable", v);
         }
@@ -426,6 +499,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     Instance *inst = (Instance *)c;
     if (inst == NULL || FMUstate == NULL) return fmi2Error;
     inst->s = *(const Snapshot *)FMUstate;
+    invalidate_maps(inst); /* the snapshot may hold other parameter values */
     return fmi2OK;
 }
 
@@ -550,28 +624,31 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
                 "not supported (maxOutputDerivativeOrder=0)");
 }
 
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
-                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
-    Instance *inst = (Instance *)c;
-    double h = communicationStepSize, t0 = currentCommunicationPoint, dt;
-    double *x, *u0, *udot;
-    long n, s;
+#if VCO_STEPPING_EXACT
+/* x(t0 + h) by the exact discretisation for the held or ramped input (exact_step.h). */
+static int advance(Instance *inst, double t0, double h) {
+    double w0[VCO_NW], w1[VCO_NW];
+    const double *map = step_map(inst, h);
+    int i;
+    (void)t0;
+    if (map == NULL) return 1;
+    for (i = 0; i < VCO_NU; i++) {
+        w0[i] = inst->s.r[OFF_U + i];
+        w1[i] = inst->s.udot[i];
+    }
+    w0[VCO_NU] = 1.0;
+    w1[VCO_NU] = 0.0;
+    vco_apply_map(VCO_NX, VCO_NW, map, inst->s.r + OFF_X, w0, w1);
+    return 0;
+}
+#else
+/* x(t0 + h) by classical RK4 in ceil(h / VCO_MAX_STEP) equal substeps. */
+static int advance(Instance *inst, double t0, double h) {
+    double *x = inst->s.r + OFF_X, *u0 = inst->s.r + OFF_U, *udot = inst->s.udot, dt;
+    long n = (long)ceil(h / VCO_MAX_STEP - 1e-9), s;
     int i, j;
-    (void)noSetFMUStatePriorToCurrentPoint;
-    if (inst == NULL) return fmi2Error;
-    if (inst->s.mode == MODE_ERROR)
-        return fail(inst, "fmi2DoStep", "a previous step diverged; reset or free the instance");
-    if (inst->s.mode != MODE_RUNNING)
-        return fail(inst, "fmi2DoStep", "only allowed after fmi2ExitInitializationMode");
-    if (!(h >= 0.0) || !isfinite(h))
-        return fail(inst, "fmi2DoStep", "communication step size %g is negative or not finite", h);
-    if (h == 0.0) return fmi2OK;
-    n = (long)ceil(h / VCO_MAX_STEP - 1e-9);
     if (n < 1) n = 1;
     dt = h / (double)n;
-    x = inst->s.r + OFF_X;
-    u0 = inst->s.r + OFF_U;
-    udot = inst->s.udot;
     for (s = 0; s < n; s++) {
         double ts = t0 + (double)s * dt;
         double off[4] = {0.0, 0.5, 0.5, 1.0};
@@ -583,13 +660,35 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                 xs = inst->xt;
             }
             for (i = 0; i < VCO_NU; i++) inst->ut[i] = u0[i] + udot[i] * (tj - t0);
-            if (eval_rhs(inst, tj, xs, inst->ut, inst->k[j]))
-                return fail(inst, "fmi2DoStep", "evaluation failed at t=%g", tj);
+            if (eval_rhs(inst, tj, xs, inst->ut, inst->k[j])) return 1;
         }
         for (i = 0; i < VCO_NX; i++)
             x[i] += dt / 6.0 * (inst->k[0][i] + 2.0 * inst->k[1][i] + 2.0 * inst->k[2][i] +
                                 inst->k[3][i]);
     }
+    return 0;
+}
+#endif
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    Instance *inst = (Instance *)c;
+    double h = communicationStepSize, t0 = currentCommunicationPoint;
+    double *x, *u0, *udot;
+    int i;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (inst == NULL) return fmi2Error;
+    if (inst->s.mode == MODE_ERROR)
+        return fail(inst, "fmi2DoStep", "a previous step diverged; reset or free the instance");
+    if (inst->s.mode != MODE_RUNNING)
+        return fail(inst, "fmi2DoStep", "only allowed after fmi2ExitInitializationMode");
+    if (!(h >= 0.0) || !isfinite(h))
+        return fail(inst, "fmi2DoStep", "communication step size %g is negative or not finite", h);
+    if (h == 0.0) return fmi2OK;
+    if (advance(inst, t0, h)) return fail(inst, "fmi2DoStep", "evaluation failed at t=%g", t0);
+    x = inst->s.r + OFF_X;
+    u0 = inst->s.r + OFF_U;
+    udot = inst->s.udot;
     for (i = 0; i < VCO_NX; i++) {
         if (!isfinite(x[i])) {
             inst->s.mode = MODE_ERROR;
