@@ -126,7 +126,7 @@ def _library_toml(tmp_path: Path, name: str, extra: str) -> Path:
 
 def test_explicit_exact_on_a_time_varying_model_is_a_build_error(tmp_path: Path) -> None:
     toml = _library_toml(tmp_path, "sdof_ramp", 'stepping = "exact"')
-    with pytest.raises(BuildError, match="model sdof_ramp: stepping = \"exact\" needs"):
+    with pytest.raises(BuildError, match='model sdof_ramp: stepping = "exact" needs'):
         build_all(toml, tmp_path / "out", progress=lambda msg: None)
     assert not (tmp_path / "out" / "sdof_ramp.fmu").exists()
 
