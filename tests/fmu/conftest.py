@@ -19,3 +19,11 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("fmus")
     build_all(TEST_TOML, out, progress=lambda msg: None)
     return out
+
+
+@pytest.fixture(scope="session")
+def built_rk4(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The test library's sdof built with ``stepping = "rk4"`` (the override)."""
+    out = tmp_path_factory.mktemp("fmus-rk4")
+    build_all(TEST_TOML, out, only=["sdof"], progress=lambda msg: None, stepping="rk4")
+    return out

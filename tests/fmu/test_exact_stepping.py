@@ -45,12 +45,14 @@ def _worst_relative_error(run: dict, exact: dict) -> float:
     return max(np.max(np.abs(run[k] - exact[k])) / np.max(np.abs(exact[k])) for k in exact)
 
 
-def test_exact_stepping_matches_the_analytic_step_response(built: Path, open_fmu) -> None:
+def test_exact_stepping_matches_the_analytic_step_response(
+    built: Path, built_rk4: Path, open_fmu
+) -> None:
     """x, v and a to 1e-10 of their peaks over 2000 steps; RK4 substeps are measurably worse."""
     n = 2000
     exact = sdof_step_motion(np.arange(1, n + 1) * H)
     err_exact = _worst_relative_error(_step_run(open_fmu(built / "sdof.fmu"), n), exact)
-    err_rk4 = _worst_relative_error(_step_run(open_fmu(built / "sdof_rk4.fmu"), n), exact)
+    err_rk4 = _worst_relative_error(_step_run(open_fmu(built_rk4 / "sdof.fmu"), n), exact)
     assert err_exact <= 1e-10, err_exact
     # RK4 phase error (w dt)^4 / 120 per radian: ~3e-9 of peak at t = 0.1 s (w dt = 0.009)
     assert err_rk4 > 1e-10, err_rk4
@@ -104,13 +106,12 @@ def test_parameters_after_reset_and_state_restore_are_used(built: Path, open_fmu
     assert f.get("x")[0] == x_next
 
 
-def test_manifest_and_model_description_record_the_stepping(built: Path) -> None:
-    manifest = json.loads((built / "manifest.json").read_text())
-    stepping = {e["name"]: e["stepping"] for e in manifest["fmus"]}
-    assert stepping["sdof"] == "exact" and stepping["sdof_rk4"] == "rk4"
-    for name, kind in stepping.items():
-        md = read_model_description(str(built / f"{name}.fmu"))
-        assert f"stepping = {kind}" in md.description, name
+def test_manifest_and_model_description_record_the_stepping(built: Path, built_rk4: Path) -> None:
+    for folder, kind in ((built, "exact"), (built_rk4, "rk4")):
+        manifest = json.loads((folder / "manifest.json").read_text())
+        assert {e["name"]: e["stepping"] for e in manifest["fmus"]}["sdof"] == kind
+        md = read_model_description(str(folder / "sdof.fmu"))
+        assert f"stepping = {kind}" in md.description
 
 
 def _library_toml(tmp_path: Path, name: str, extra: str) -> Path:

@@ -252,8 +252,8 @@ def test_library_structures_have_feedthrough_only_in_acceleration() -> None:
 # ---- the C wrapper -------------------------------------------------------------------------
 
 
-def test_doStep_uses_ceil_h_over_max_step_rk4_substeps(built: Path, open_fmu) -> None:
-    one, many = open_fmu(built / "sdof_rk4.fmu"), open_fmu(built / "sdof_rk4.fmu")
+def test_doStep_uses_ceil_h_over_max_step_rk4_substeps(built_rk4: Path, open_fmu) -> None:
+    one, many = open_fmu(built_rk4 / "sdof.fmu"), open_fmu(built_rk4 / "sdof.fmu")
     for f in (one, many):
         f.start()
         f.set(F_disturbance=1.0)
@@ -263,7 +263,7 @@ def test_doStep_uses_ceil_h_over_max_step_rk4_substeps(built: Path, open_fmu) ->
     a, b = one.get("q", "qd"), many.get("q", "qd")
     np.testing.assert_allclose(a, b, rtol=1e-13)
     # one long step (1000 substeps) is as accurate as the analytic solution allows
-    long = open_fmu(built / "sdof_rk4.fmu")
+    long = open_fmu(built_rk4 / "sdof.fmu")
     long.start()
     long.set(F_disturbance=1.0)
     long.fmu.doStep(0.0, 1e-2)

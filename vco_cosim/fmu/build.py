@@ -68,7 +68,7 @@ def tool_versions() -> dict[str, str]:
 def template_tag(stepping: str | None = None) -> str:
     """The builder's C template identity: version tag, hash of the wrapper sources and the
     stepping asked for (None: build.toml's own choice)."""
-    sources = ":".join(mf.file_hash(codegen.C_DIR / f) for f in codegen.WRAPPER_FILES[:3])
+    sources = ":".join(mf.file_hash(codegen.C_DIR / f) for f in codegen.OWN_C_FILES)
     return f"{codegen.TEMPLATE_VERSION}:{sources}:stepping={stepping or 'toml'}"
 
 

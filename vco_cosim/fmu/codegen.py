@@ -24,16 +24,12 @@ from vco_cosim.fmu.modelica_ode import ExplicitOde
 TEMPLATE_VERSION = "vco-fmi2-2"
 
 C_DIR = Path(__file__).with_name("c")
-WRAPPER_FILES = (
-    "vco_fmi2.c",
-    "exact_step.c",
-    "exact_step.h",
-    "fmi2Functions.h",
-    "fmi2FunctionTypes.h",
-    "fmi2TypesPlatform.h",
-)
+#: the project's own C sources of the wrapper (hashed into every FMU's identity)
+OWN_C_FILES = ("vco_fmi2.c", "vco_core.c", "vco_core.h", "exact_step.c", "exact_step.h")
+FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+WRAPPER_FILES = OWN_C_FILES + FMI2_HEADERS
 #: compiled (listed in <SourceFiles>)
-SOURCE_FILES = ("vco_fmi2.c", "exact_step.c", "model_casadi.c")
+SOURCE_FILES = ("vco_fmi2.c", "vco_core.c", "exact_step.c", "model_casadi.c")
 #: CS doStep integrators: exact discretisation (LTI models only) or RK4 substeps
 STEPPINGS = ("exact", "rk4")
 
@@ -418,7 +414,7 @@ def write_sources(
         TEMPLATE_VERSION,
         md_template,
         (folder / "model_casadi.c").read_text(encoding="utf-8"),
-        *((folder / name).read_text(encoding="utf-8") for name in WRAPPER_FILES[:3]),
+        *((folder / name).read_text(encoding="utf-8") for name in OWN_C_FILES),
         _num(spec.max_step),
         spec.stepping,
     )
