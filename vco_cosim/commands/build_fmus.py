@@ -44,6 +44,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="CS doStep integrator for every FMU, overriding build.toml: rk4 substeps, or "
         "the exact discretisation wherever the model is linear time-invariant",
     )
+    parser.add_argument(
+        "--fmi",
+        type=int,
+        choices=(2, 3),
+        default=2,
+        help="FMI version of the FMUs (default 2; 3 needs --out: fmus/ holds the FMI 2 ones)",
+    )
     add_overwrite_arguments(parser)
 
 
@@ -58,6 +65,10 @@ def run(args: argparse.Namespace) -> int:
             f"vco-cosim is an installed package: its FMUs ({fmus_dir()}) are not rebuilt in "
             "place; give --out DIR"
         )
+    if args.fmi == 3 and (args.out is None or Path(args.out).resolve() == fmus_dir().resolve()):
+        from vco_cosim.errors import ConfigError
+
+        raise ConfigError(f"build-fmus --fmi 3: give --out DIR (other than {fmus_dir()})")
     out = args.out or str(fmus_dir())
     if args.check:
         problems = check_all(toml, out)
@@ -75,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     # the folder is updated in place, FMU by FMU; its manifest.json marks it as ours
     inputs = [toml, Path(toml).parent]
     prepare_folder_in_place(out, NAME, inputs=inputs, overwrite=overwrite_allowed(args))
-    results = build_all(toml, out, only=args.only, stepping=args.stepping)
+    results = build_all(toml, out, only=args.only, stepping=args.stepping, fmi=args.fmi)
     total = sum(r.seconds for r in results)
     print(f"built {len(results)} FMU(s) into {out} in {total:.1f} s")
     return 0

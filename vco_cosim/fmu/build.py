@@ -25,7 +25,7 @@ from typing import Any
 
 from vco_cosim.atomic import write_bytes
 from vco_cosim.errors import BuildError
-from vco_cosim.fmu import codegen
+from vco_cosim.fmu import codegen, codegen3
 from vco_cosim.fmu import manifest as mf
 from vco_cosim.fmu.modelica_ode import ExplicitOde, load_ode
 
@@ -65,11 +65,12 @@ def tool_versions() -> dict[str, str]:
     return {"pymoca": pymoca.__version__, "casadi": casadi.__version__, "gcc": gcc}
 
 
-def template_tag(stepping: str | None = None) -> str:
+def template_tag(stepping: str | None = None, fmi: int = 2) -> str:
     """The builder's C template identity: version tag, hash of the wrapper sources and the
     stepping asked for (None: build.toml's own choice)."""
-    sources = ":".join(mf.file_hash(codegen.C_DIR / f) for f in codegen.OWN_C_FILES)
-    return f"{codegen.TEMPLATE_VERSION}:{sources}:stepping={stepping or 'toml'}"
+    gen = codegen3 if fmi == 3 else codegen
+    sources = ":".join(mf.file_hash(codegen.C_DIR / f) for f in gen.OWN_C_FILES)
+    return f"{gen.TEMPLATE_VERSION}:{sources}:stepping={stepping or 'toml'}"
 
 
 def resolve_stepping(entry: mf.FmuEntry, ode: ExplicitOde, override: str | None) -> str:
@@ -101,12 +102,14 @@ def _check_ports(entry: mf.FmuEntry, ode: ExplicitOde, toml: Path) -> None:
             )
 
 
-def compile_binary(sources: Path, ident: str, out_dir: Path, model: str) -> Path:
-    """Compile the wrapper and the CasADi code into ``<ident>.so``."""
+def compile_binary(
+    sources: Path, ident: str, out_dir: Path, model: str, files: tuple[str, ...] | None = None
+) -> Path:
+    """Compile the wrapper and the CasADi code (``files``, default FMI 2's) into ``<ident>.so``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     lib = out_dir / f"{ident}.so"
     cmd = ["gcc", *CFLAGS, f"-I{sources}", "-o", str(lib)]
-    cmd += [str(sources / f) for f in codegen.SOURCE_FILES] + ["-lm"]
+    cmd += [str(sources / f) for f in files or codegen.SOURCE_FILES] + ["-lm"]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True)
     except OSError as exc:
@@ -135,8 +138,10 @@ def build_one(
     out_dir: Path,
     files: list[Path],
     stepping: str | None = None,
+    fmi: int = 2,
 ) -> BuildResult:
-    """Build ``entry`` into ``out_dir/<name>.fmu``; raise BuildError on any problem.
+    """Build ``entry`` into ``out_dir/<name>.fmu`` (FMI ``fmi`` = 2 or 3); raise BuildError
+    on any problem.
 
     ``stepping`` overrides the entry's CS stepping (for every model it is possible on:
     "rk4" always, "exact" only on LTI models)."""
@@ -158,12 +163,16 @@ def build_one(
     with tempfile.TemporaryDirectory(prefix=f"vco-build-{ident}-") as tmp:
         root = Path(tmp) / "fmu"
         sources = root / "sources"
+        write = codegen3.write_sources3 if fmi == 3 else codegen.write_sources
         try:
-            guid, md = codegen.write_sources(ode, spec, sources, tools)
+            guid, md = write(ode, spec, sources, tools)
         except Exception as exc:
             raise BuildError(f"model {entry.name}: C code generation failed: {exc}") from exc
         (root / "modelDescription.xml").write_text(md, encoding="utf-8")
-        compile_binary(sources, ident, root / "binaries" / PLATFORM, entry.name)
+        platform, files = (
+            (codegen3.PLATFORM, codegen3.SOURCE_FILES) if fmi == 3 else (PLATFORM, None)
+        )
+        compile_binary(sources, ident, root / "binaries" / platform, entry.name, files)
         data = _zip_folder(root)
         staged = Path(tmp) / f"{entry.name}.fmu"
         staged.write_bytes(data)
@@ -188,7 +197,8 @@ def build_one(
         "guid": guid,
         "max_step": entry.max_step,
         "stepping": chosen,
-        "source_sha256": mf.source_hash(build, entry, template_tag(stepping)),
+        "fmi_version": f"{fmi}.0",
+        "source_sha256": mf.source_hash(build, entry, template_tag(stepping, fmi)),
         "fmu_sha256": mf.file_hash(target),
         "tools": dict(tools),
         "sizes": {
@@ -207,6 +217,7 @@ def build_all(
     only: list[str] | None = None,
     progress: Callable[[str], None] | None = None,
     stepping: str | None = None,
+    fmi: int = 2,
 ) -> list[BuildResult]:
     """Build the FMUs of ``toml`` (or only those named) into ``out_dir``.
 
@@ -233,7 +244,7 @@ def build_all(
     for k, entry in enumerate(todo, 1):
         say(f"[{k}/{len(todo)}] {entry.name} ({entry.class_name}) ...")
         try:
-            res = build_one(build, entry, out_dir, files, stepping)
+            res = build_one(build, entry, out_dir, files, stepping, fmi)
         except BuildError as exc:
             errors.append(str(exc))
             say(f"[{k}/{len(todo)}] {entry.name}: FAILED")
