@@ -13,12 +13,13 @@ from vco_cosim.tuning.linear_rig import (
     LinearRig,
     check_against_master,
     dss_run,
+    fmu_substeps,
     simulate_linear,
 )
 from vco_cosim.tuning.rco import exact_loss, loss_418
 
 #: fast path vs FMU run, relative to max |.| of the FMU run. The fast path reproduces the
-#: FMUs' RK4 doStep exactly, so only rounding is left (measured <= 1e-13).
+#: FMUs' doStep (exact discretisation, or RK4 substeps), so only rounding is left.
 TOL = 1e-11
 LQR_MANUAL = design_controller("lqr", {"Q": [1.0, 1.0, 1.5, 1.0], "R": 1e-4}, 5e-5)
 
@@ -111,3 +112,24 @@ def test_exact_loss_is_the_mean_of_simulated_losses():
         sims.append(loss_418(f["acceleration"], f["control"]))
     sem = np.std(sims, ddof=1) / np.sqrt(len(sims))
     assert abs(np.mean(sims) - exact_loss(lin, LQR_MANUAL, n, (1.0, 1.0))) < 3 * sem
+
+
+def test_substeps_follow_the_stepping_in_the_fmu_manifest(tmp_path):
+    """Exact-stepping FMUs are discretised exactly (None), RK4 ones by their substeps."""
+    import json
+    from types import SimpleNamespace
+
+    entries = [
+        {"name": "e", "file": "e.fmu", "guid": "{1}", "max_step": 1e-5, "stepping": "exact"},
+        {"name": "r", "file": "r.fmu", "guid": "{2}", "max_step": 1e-5, "stepping": "rk4"},
+        {"name": "old", "file": "old.fmu", "guid": "{3}", "max_step": 1e-5},
+    ]
+    (tmp_path / "manifest.json").write_text(json.dumps({"fmus": entries}))
+
+    def slave(name, guid):
+        return SimpleNamespace(path=tmp_path / f"{name}.fmu", md=SimpleNamespace(guid=guid))
+
+    assert fmu_substeps(slave("e", "{1}"), 5e-5) is None
+    assert fmu_substeps(slave("r", "{2}"), 5e-5) == 5
+    assert fmu_substeps(slave("old", "{3}"), 5e-5) == 5  # manifests before "stepping": RK4
+    assert fmu_substeps(slave("r", "{9}"), 5e-5) is None  # another build: unknown
