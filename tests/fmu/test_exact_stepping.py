@@ -137,3 +137,27 @@ def test_stepping_override_keeps_rk4_where_exact_is_impossible(tmp_path: Path) -
     toml = _library_toml(tmp_path, "sdof_ramp", "")
     (res,) = build_all(toml, tmp_path / "out", progress=lambda msg: None, stepping="exact")
     assert res.entry["stepping"] == "rk4"
+
+
+@pytest.mark.slow
+def test_library_variant_dir_builds_once_into_the_user_cache(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import shutil
+
+    from vco_cosim import paths
+    from vco_cosim.fmu.build import library_variant_dir
+
+    shutil.copytree(Path(__file__).parent / "data", tmp_path / "modelica")
+    monkeypatch.setattr(paths, "modelica_dir", lambda: tmp_path / "modelica")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    folder = library_variant_dir("rk4")
+    assert folder.is_relative_to(tmp_path / "cache")
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert {e["stepping"] for e in manifest["fmus"]} == {"rk4"}
+    stamp = (folder / "sdof.fmu").stat().st_mtime_ns
+    assert library_variant_dir("rk4") == folder  # cached: not rebuilt
+    assert (folder / "sdof.fmu").stat().st_mtime_ns == stamp
+    assert [p.name for p in folder.parent.iterdir()] == [folder.name]  # no staging left
+    with pytest.raises(BuildError, match="stepping must be one of"):
+        library_variant_dir("euler")
