@@ -9,7 +9,10 @@ built and the earlier entries of the others.
 from __future__ import annotations
 
 import functools
+import hashlib
 import io
+import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -22,7 +25,7 @@ from typing import Any
 
 from vco_cosim.atomic import write_bytes
 from vco_cosim.errors import BuildError
-from vco_cosim.fmu import codegen
+from vco_cosim.fmu import codegen, codegen3
 from vco_cosim.fmu import manifest as mf
 from vco_cosim.fmu.modelica_ode import ExplicitOde, load_ode
 
@@ -62,9 +65,28 @@ def tool_versions() -> dict[str, str]:
     return {"pymoca": pymoca.__version__, "casadi": casadi.__version__, "gcc": gcc}
 
 
-def template_tag() -> str:
-    """The builder's C template identity: version tag + hash of the wrapper source."""
-    return f"{codegen.TEMPLATE_VERSION}:{mf.file_hash(codegen.C_DIR / 'vco_fmi2.c')}"
+def template_tag(stepping: str | None = None, fmi: int = 2) -> str:
+    """The builder's C template identity: version tag, hash of the wrapper sources and the
+    stepping asked for (None: build.toml's own choice)."""
+    gen = codegen3 if fmi == 3 else codegen
+    sources = ":".join(mf.file_hash(codegen.C_DIR / f) for f in gen.OWN_C_FILES)
+    return f"{gen.TEMPLATE_VERSION}:{sources}:stepping={stepping or 'toml'}"
+
+
+def resolve_stepping(entry: mf.FmuEntry, ode: ExplicitOde, override: str | None) -> str:
+    """The CS stepping of one FMU: the entry's (build.toml), else exact where the model is
+    provably linear time-invariant, else rk4. ``override`` (``build-fmus --stepping``) wins:
+    "rk4" everywhere, "exact" wherever possible. An explicit "exact" in build.toml on a
+    model that is not LTI is an error naming the model."""
+    lti = codegen.is_linear_time_invariant(ode)
+    if entry.stepping == "exact" and not lti:
+        raise BuildError(
+            f'model {entry.name}: stepping = "exact" needs a linear time-invariant model, '
+            f"and {entry.class_name} is not (der(x) depends on time or nonlinearly on x, u)"
+        )
+    if override == "rk4" or (override is None and entry.stepping == "rk4"):
+        return "rk4"
+    return "exact" if lti else "rk4"
 
 
 def _check_ports(entry: mf.FmuEntry, ode: ExplicitOde, toml: Path) -> None:
@@ -80,12 +102,14 @@ def _check_ports(entry: mf.FmuEntry, ode: ExplicitOde, toml: Path) -> None:
             )
 
 
-def compile_binary(sources: Path, ident: str, out_dir: Path, model: str) -> Path:
-    """Compile the wrapper and the CasADi code into ``<ident>.so``."""
+def compile_binary(
+    sources: Path, ident: str, out_dir: Path, model: str, files: tuple[str, ...] | None = None
+) -> Path:
+    """Compile the wrapper and the CasADi code (``files``, default FMI 2's) into ``<ident>.so``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     lib = out_dir / f"{ident}.so"
     cmd = ["gcc", *CFLAGS, f"-I{sources}", "-o", str(lib)]
-    cmd += [str(sources / f) for f in codegen.SOURCE_FILES] + ["-lm"]
+    cmd += [str(sources / f) for f in files or codegen.SOURCE_FILES] + ["-lm"]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True)
     except OSError as exc:
@@ -109,12 +133,22 @@ def _zip_folder(folder: Path) -> bytes:
 
 
 def build_one(
-    build: mf.BuildManifest, entry: mf.FmuEntry, out_dir: Path, files: list[Path]
+    build: mf.BuildManifest,
+    entry: mf.FmuEntry,
+    out_dir: Path,
+    files: list[Path],
+    stepping: str | None = None,
+    fmi: int = 2,
 ) -> BuildResult:
-    """Build ``entry`` into ``out_dir/<name>.fmu``; raise BuildError on any problem."""
+    """Build ``entry`` into ``out_dir/<name>.fmu`` (FMI ``fmi`` = 2 or 3); raise BuildError
+    on any problem.
+
+    ``stepping`` overrides the entry's CS stepping (for every model it is possible on:
+    "rk4" always, "exact" only on LTI models)."""
     t0 = time.perf_counter()
     ode = load_ode(entry.name, entry.class_name, files)
     _check_ports(entry, ode, build.path)
+    chosen = resolve_stepping(entry, ode, stepping)
     ident = codegen.model_identifier(entry.name)
     spec = codegen.FmuSpec(
         name=entry.name,
@@ -123,17 +157,22 @@ def build_one(
         max_step=entry.max_step,
         stop_time=entry.stop_time,
         step_size=entry.step_size,
+        stepping=chosen,
     )
     tools = tool_versions()
     with tempfile.TemporaryDirectory(prefix=f"vco-build-{ident}-") as tmp:
         root = Path(tmp) / "fmu"
         sources = root / "sources"
+        write = codegen3.write_sources3 if fmi == 3 else codegen.write_sources
         try:
-            guid, md = codegen.write_sources(ode, spec, sources, tools)
+            guid, md = write(ode, spec, sources, tools)
         except Exception as exc:
             raise BuildError(f"model {entry.name}: C code generation failed: {exc}") from exc
         (root / "modelDescription.xml").write_text(md, encoding="utf-8")
-        compile_binary(sources, ident, root / "binaries" / PLATFORM, entry.name)
+        platform, files = (
+            (codegen3.PLATFORM, codegen3.SOURCE_FILES) if fmi == 3 else (PLATFORM, None)
+        )
+        compile_binary(sources, ident, root / "binaries" / platform, entry.name, files)
         data = _zip_folder(root)
         staged = Path(tmp) / f"{entry.name}.fmu"
         staged.write_bytes(data)
@@ -157,7 +196,9 @@ def build_one(
         "fmi_types": list(mf.FMI_TYPES),
         "guid": guid,
         "max_step": entry.max_step,
-        "source_sha256": mf.source_hash(build, entry, template_tag()),
+        "stepping": chosen,
+        "fmi_version": f"{fmi}.0",
+        "source_sha256": mf.source_hash(build, entry, template_tag(stepping, fmi)),
         "fmu_sha256": mf.file_hash(target),
         "tools": dict(tools),
         "sizes": {
@@ -175,8 +216,13 @@ def build_all(
     out_dir: Path,
     only: list[str] | None = None,
     progress: Callable[[str], None] | None = None,
+    stepping: str | None = None,
+    fmi: int = 2,
 ) -> list[BuildResult]:
     """Build the FMUs of ``toml`` (or only those named) into ``out_dir``.
+
+    ``stepping`` ("rk4" or "exact") overrides build.toml: "rk4" for every FMU, "exact" for
+    the provably LTI ones (the others keep RK4).
 
     Continues past a failing model, then raises one BuildError naming every failure (the
     manifest still records the FMUs that built).
@@ -198,7 +244,7 @@ def build_all(
     for k, entry in enumerate(todo, 1):
         say(f"[{k}/{len(todo)}] {entry.name} ({entry.class_name}) ...")
         try:
-            res = build_one(build, entry, out_dir, files)
+            res = build_one(build, entry, out_dir, files, stepping, fmi)
         except BuildError as exc:
             errors.append(str(exc))
             say(f"[{k}/{len(todo)}] {entry.name}: FAILED")
@@ -224,3 +270,33 @@ def build_all(
 def check_all(toml: Path, out_dir: Path) -> list[str]:
     """Stale or missing FMUs of ``out_dir`` against ``toml`` (empty: up to date)."""
     return mf.check(mf.read_build_manifest(toml), Path(out_dir), template_tag())
+
+
+def library_variant_dir(stepping: str = "rk4") -> Path:
+    """The library FMUs (modelica/build.toml) built with ``stepping`` for every FMU where
+    possible, in a per-user cache folder keyed by the sources' hash; built on first use
+    into a temporary folder renamed into place (a concurrent or failed build leaves no
+    half-written folder). For baselines such as the bench's ``fast-rk4``."""
+    from vco_cosim.paths import modelica_dir, user_cache_dir
+
+    if stepping not in codegen.STEPPINGS:
+        raise BuildError(f"stepping must be one of {', '.join(codegen.STEPPINGS)}: {stepping}")
+    toml = modelica_dir() / "build.toml"
+    build = mf.read_build_manifest(toml)
+    key = hashlib.sha256()
+    for entry in build.fmus:
+        key.update(mf.source_hash(build, entry, template_tag(stepping)).encode())
+    parent = user_cache_dir("fmu-variants")
+    folder = parent / f"{stepping}-{key.hexdigest()[:16]}"
+    if (folder / mf.MANIFEST_NAME).is_file():
+        return folder
+    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}-", dir=parent))
+    try:
+        build_all(toml, staging, progress=lambda msg: None, stepping=stepping)
+        os.rename(staging, folder)
+    except OSError:
+        if not (folder / mf.MANIFEST_NAME).is_file():
+            raise
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return folder
