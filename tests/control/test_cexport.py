@@ -1,0 +1,134 @@
+"""The C controller kernel (control/c/vco_ctl.c) and write_c: the stand-alone C program
+equals the Python block over 20,000 samples, for every library kind."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vco_cosim.control import cexport
+from vco_cosim.control.base import DiscreteStateSpaceController
+from vco_cosim.control.design import design_controller
+from vco_cosim.errors import ConfigError
+
+needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None, reason="no gcc")
+
+TS = 5e-5  # 20 kHz
+N_STEPS = 20_000
+#: double kernel vs Python block, normwise over the run: both evaluate the same sums in
+#: the same order, so what differs is rounding (~1e-16 per operation, a few hundred
+#: operations deep through the state's memory): 1e-12 leaves a margin of > 1e3.
+REL_TOL = 1e-12
+
+
+def acceleration(n: int = N_STEPS, seed: int = 7) -> np.ndarray:
+    """A synthetic measured acceleration: in-band tones (20-200 Hz) plus broadband noise."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * TS
+    tones = sum(
+        np.sin(2 * np.pi * f * t + p) for f, p in zip((23, 51, 147), (0.3, 1.1, 2.0), strict=True)
+    )
+    return 0.5 * tones + 0.05 * rng.standard_normal(n)
+
+
+def python_commands(controller, y: np.ndarray) -> np.ndarray:
+    controller.reset()
+    return np.array([controller.step(float(v)) for v in y])
+
+
+def c_commands(controller, y: np.ndarray, folder: Path, float32: bool = False) -> np.ndarray:
+    """u from the stand-alone program write_c writes, built with gcc, y piped in."""
+    files = cexport.write_c(controller, folder, float32=float32)
+    sources = [str(p) for p in files if p.suffix == ".c"]
+    exe = folder / "vco_ctl_test"
+    cmd = ["gcc", "-std=c99", "-O2", "-Wall", "-Werror", "-o", str(exe), *sources, "-lm"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    text = "".join(f"{float(v)!r}\n" for v in y)
+    out = subprocess.run([str(exe)], input=text, capture_output=True, text=True, check=True)
+    return np.array([float(v) for v in out.stdout.split()])
+
+
+def relative_error(u_c: np.ndarray, u_py: np.ndarray) -> float:
+    assert u_c.shape == u_py.shape
+    return float(np.linalg.norm(u_c - u_py) / np.linalg.norm(u_py))
+
+
+def test_params_start_with_version_kind_and_sample_time() -> None:
+    c = DiscreteStateSpaceController([[0.5]], [[1.0]], [[2.0]], [[3.0]], TS)
+    p = cexport.controller_params(c)
+    assert p.tolist() == [cexport.VERSION, cexport.KIND_LINEAR, TS, 1, 0.5, 1.0, 2.0, 3.0]
+
+
+def test_params_refuse_a_foreign_controller() -> None:
+    class Own:
+        sample_time, kind = TS, "mine"
+
+    with pytest.raises(ConfigError, match="'mine' has no C kernel"):
+        cexport.controller_params(Own())
+
+
+def test_hex_literals_are_exact() -> None:
+    values = np.array([0.1, -1e-300, 123456.789, 0.0])
+    text = cexport.hex_literals(values)
+    assert [float.fromhex(v.strip()) for v in text.split(",")] == values.tolist()
+
+
+@needs_gcc
+@pytest.mark.parametrize("kind", ["none", "lqr", "smc"])
+def test_c_program_equals_the_python_block(kind: str, tmp_path: Path) -> None:
+    controller = design_controller(kind, {}, TS)
+    y = acceleration()
+    u_py = python_commands(controller, y)
+    u_c = c_commands(controller, y, tmp_path)
+    if kind == "none":
+        assert np.all(u_c == 0.0)
+        return
+    assert np.linalg.norm(u_py) > 0.0
+    assert relative_error(u_c, u_py) <= REL_TOL
+
+
+@needs_gcc
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["hinf", "hinf-robust", "h2hinf"])
+def test_c_program_equals_the_python_block_synthesis_kinds(kind: str, tmp_path: Path) -> None:
+    controller = design_controller(kind, {}, TS)
+    y = acceleration()
+    assert relative_error(c_commands(controller, y, tmp_path), python_commands(controller, y)) <= (
+        REL_TOL
+    )
+
+
+@needs_gcc
+def test_kernel_refuses_bad_params(tmp_path: Path) -> None:
+    """vco_ctl_init's verdicts: short, wrong version, unknown kind, too large, too long."""
+    c = DiscreteStateSpaceController([[0.5]], [[1.0]], [[2.0]], [[3.0]], TS)
+    good = cexport.controller_params(c)
+    cases = {
+        1: good[:-1],
+        2: np.r_[2.0, good[1:]],
+        3: np.r_[good[:1], 9.0, good[2:]],
+        4: np.r_[good[:3], 1000.0, good[4:]],
+        6: np.r_[good, 0.0],
+        0: good,
+    }
+    for expected, params in cases.items():
+        assert _init_status(params, tmp_path) == expected
+
+
+def _init_status(params: np.ndarray, folder: Path) -> int:
+    src = folder / "init.c"
+    src.write_text(
+        '#include <stdio.h>\n#include "vco_ctl.h"\n'
+        f"static const double p[] = {{{cexport.hex_literals(params)}}};\n"
+        "int main(void) { static vco_ctl c; "
+        f'printf("%d", vco_ctl_init(&c, p, {params.size})); return 0; }}\n'
+    )
+    exe = folder / "init"
+    ctl = [str(p) for p in cexport.kernel_sources() if p.suffix == ".c"]
+    inc = f"-I{cexport.C_DIR}"
+    subprocess.run(["gcc", inc, "-o", str(exe), str(src), *ctl, "-lm"], check=True)
+    return int(subprocess.run([str(exe)], capture_output=True, text=True).stdout)
