@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from vco_cosim.atomic import write_text
+from vco_cosim.control.smc import SMCController
 from vco_cosim.errors import ConfigError
 
 C_DIR = Path(__file__).with_name("c")
@@ -50,18 +51,20 @@ def _smc_words(controller: Any) -> list[float]:
     return [*rows, *gy, *gu, *s, *sa, gain, float(law["alpha"]), float(law["delta"])]
 
 
-def controller_params(controller: Any) -> np.ndarray:
-    """The kernel's parameter vector for a library controller (ConfigError otherwise)."""
+def controller_params(controller: Any, *, require_finite: bool = True) -> np.ndarray:
+    """The kernel's parameter vector for a library controller (ConfigError otherwise, and
+    for non-finite coefficients unless ``require_finite`` is False: the compiled loop runs
+    them as the Python loop would, to the first non-finite command)."""
     kind = getattr(controller, "kind", None)
     head = [float(VERSION)]
-    if kind == "smc":
+    if isinstance(controller, SMCController):
         words = [float(KIND_SMC), float(controller.sample_time), *_smc_words(controller)]
     elif all(hasattr(controller, name) for name in ("A", "B", "C", "D")):
         words = [float(KIND_LINEAR), float(controller.sample_time), *_linear_words(controller)]
     else:
         raise ConfigError(f"controller kind {kind!r} has no C kernel")
     params = np.array(head + words, dtype=float)
-    if not np.all(np.isfinite(params)):
+    if require_finite and not np.all(np.isfinite(params)):
         raise ConfigError(f"controller kind {kind!r} has non-finite parameters")
     return params
 

@@ -1,8 +1,11 @@
-"""The compiled master loop (``c/fastloop.c``) for FMI CS slaves and a linear controller.
+"""The compiled master loop (``c/fastloop.c``) for FMI CS slaves and a library controller.
 
-The C source is compiled with ``gcc -O2`` on first use into a per-user cache folder
-(``$VCO_COSIM_CACHE`` or ``$XDG_CACHE_HOME/vco-cosim`` or ``~/.cache/vco-cosim``), named
-by the hash of the source, and loaded with ctypes. Without a compiler :func:`load_library`
+The controller runs in the C kernel of control/c (``vco_ctl``, every designed kind, see
+control/cexport.py). The loop and the kernel are joined into one C source (kernel header,
+kernel, loop: :func:`loop_source`, kept beside the libraries), compiled with ``gcc -O2``
+on first use into a per-user cache folder (``$VCO_COSIM_CACHE`` or
+``$XDG_CACHE_HOME/vco-cosim`` or ``~/.cache/vco-cosim``), named by the hash of that
+source, and loaded with ctypes. Without a compiler :func:`load_library`
 returns None and the master falls back to its Python loop (with a warning). The loop marks
 every FMI call on the process's breadcrumb (:mod:`vco_cosim.cosim.breadcrumb`).
 """
@@ -10,6 +13,8 @@ every FMI call on the process's breadcrumb (:mod:`vco_cosim.cosim.breadcrumb`).
 from __future__ import annotations
 
 import ctypes
+import hashlib
+import re
 import warnings
 from ctypes import POINTER, c_double, c_int, c_long, c_uint, c_void_p
 from functools import cache
@@ -18,11 +23,15 @@ from typing import Any
 
 import numpy as np
 
-from vco_cosim.ckernel import load_kernel
+from vco_cosim.atomic import write_text
+from vco_cosim.ckernel import cache_dir, load_kernel
+from vco_cosim.control import cexport
 from vco_cosim.cosim import breadcrumb
 from vco_cosim.cosim.signals import RECORD_SIGNALS
+from vco_cosim.errors import ConfigError
 
 SOURCE = Path(__file__).with_name("c") / "fastloop.c"
+_KERNEL_INCLUDE = re.compile(r'^#include "[^"]*vco_ctl\.h"$', re.MULTILINE)
 DONE, DIVERGED, FMI_ERROR = 0, 1, 2
 CALLS = {
     1: ("structure", "fmi2GetReal"),
@@ -50,27 +59,27 @@ class CSlave(ctypes.Structure):
     ]
 
 
-class CController(ctypes.Structure):
-    _fields_ = [
-        ("n", c_long),
-        ("A", _PD),
-        ("B", _PD),
-        ("C", _PD),
-        ("D", c_double),
-        ("xi", _PD),
-        ("work", _PD),
-    ]
-
-
 class CRecord(ctypes.Structure):
     _fields_ = [(name, _PD) for name in RECORD_SIGNALS]
+
+
+def loop_source() -> Path:
+    """One C file: the kernel's header and source, then the loop (their includes of the
+    header dropped), written once per content into the kernel cache folder."""
+    parts = [path.read_text() for path in (*cexport.kernel_sources(), SOURCE)]
+    text = "\n".join(_KERNEL_INCLUDE.sub("", part) for part in parts)
+    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+    path = cache_dir() / "src" / f"fastloop-{digest}.c"
+    if not (path.is_file() and path.read_text() == text):
+        write_text(path, text)
+    return path
 
 
 @cache
 def load_library() -> Any | None:
     """The compiled loop, compiling it if needed; None (with a warning) if impossible."""
     try:
-        lib = load_kernel(SOURCE, "fastloop")
+        lib = load_kernel(loop_source(), "fastloop")
     except OSError as exc:
         warnings.warn(
             f"compiled master loop unavailable ({exc}); using the Python loop",
@@ -83,7 +92,7 @@ def load_library() -> Any | None:
     fn.argtypes = [
         POINTER(CSlave),
         POINTER(CSlave),
-        POINTER(CController),
+        c_void_p,
         _PD,
         _PD,
         c_double,
@@ -97,6 +106,9 @@ def load_library() -> Any | None:
         POINTER(c_int),
         c_void_p,
     ]
+    lib.vco_ctl_struct_size.restype = c_long
+    lib.vco_ctl_init.restype = c_int
+    lib.vco_ctl_init.argtypes = [c_void_p, _PD, c_long]
     return lib
 
 
@@ -121,27 +133,38 @@ def _ptr(a: np.ndarray) -> Any:
     return a.ctypes.data_as(_PD)
 
 
-class LinearState:
-    """A linear controller's matrices and state, as contiguous arrays for C."""
+class KernelController:
+    """A controller in the C kernel (``vco_ctl``), initialised from its parameter vector
+    (cexport.controller_params) at its initial state."""
 
-    def __init__(self, A: Any, B: Any, C: Any, D: Any) -> None:
-        self.A = np.ascontiguousarray(np.atleast_2d(np.asarray(A, dtype=float)))
-        n = 0 if self.A.size == 0 else self.A.shape[0]
-        self.A = self.A.reshape(n, n)
-        self.B = np.ascontiguousarray(np.asarray(B, dtype=float).reshape(n))
-        self.C = np.ascontiguousarray(np.asarray(C, dtype=float).reshape(n))
-        self.D = float(np.asarray(D, dtype=float).reshape(()))
-        self.xi = np.zeros(max(n, 1))
-        self.work = np.zeros(max(n, 1))
-        self.c = CController(
-            n,
-            _ptr(self.A) if n else _ptr(self.xi),
-            _ptr(self.B) if n else _ptr(self.xi),
-            _ptr(self.C) if n else _ptr(self.xi),
-            self.D,
-            _ptr(self.xi),
-            _ptr(self.work),
-        )
+    def __init__(self, lib: Any, params: np.ndarray) -> None:
+        self.params = np.ascontiguousarray(params, dtype=float)
+        self.memory = ctypes.create_string_buffer(int(lib.vco_ctl_struct_size()))
+        status = lib.vco_ctl_init(self.address, _ptr(self.params), self.params.size)
+        if status != 0:
+            raise ValueError(f"vco_ctl_init refused the parameters (status {status})")
+
+    @property
+    def address(self) -> int:
+        return ctypes.addressof(self.memory)
+
+
+def kernel_params(controller: Any) -> np.ndarray | None:
+    """The kernel parameters of a library controller; None if it has no C kernel (a user's
+    own Python controller: the Python loop runs it)."""
+    try:
+        return cexport.controller_params(controller, require_finite=False)
+    except (ConfigError, AttributeError, ValueError, TypeError):
+        return None
+
+
+def kernel_controller(lib: Any, params: np.ndarray) -> KernelController | None:
+    """The controller in the kernel; None if the kernel refuses it (e.g. a state larger
+    than VCO_CTL_MAX_N)."""
+    try:
+        return KernelController(lib, params)
+    except ValueError:
+        return None
 
 
 def record_struct(arrays: dict[str, np.ndarray]) -> CRecord:
@@ -153,7 +176,7 @@ def run_chunk(
     lib: Any,
     structure: CSlave,
     actuator: CSlave | None,
-    ctrl: LinearState,
+    ctrl: KernelController,
     dist: np.ndarray,
     noise: np.ndarray,
     h: float,
@@ -173,7 +196,7 @@ def run_chunk(
     result = lib.vco_run(
         ctypes.byref(structure),
         act,
-        ctypes.byref(ctrl.c),
+        ctrl.address,
         _ptr(dist),
         _ptr(noise),
         h,

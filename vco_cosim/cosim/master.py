@@ -15,8 +15,9 @@ error drops to ~3e-5, and the sampled-data structure is unchanged (a_{k+1} depen
 not u_{k+1}). The disturbance gets its slope (d_{k+1} - d_k)/h likewise.
 
 Two implementations run this order: a Python loop for any controller and any slave, and a
-compiled loop (:mod:`vco_cosim.cosim.fastpath`) for FMI CS slaves with a linear discrete
-controller. Both give the same numbers (tests/cosim/test_fmu_runs.py).
+compiled loop (:mod:`vco_cosim.cosim.fastpath`) for FMI CS slaves with a library
+controller (its C kernel, control/c/vco_ctl.c). Both give the same numbers
+(tests/cosim/test_fmu_runs.py).
 """
 
 from __future__ import annotations
@@ -197,13 +198,6 @@ def _check_sample_time(controller: Any, h: float) -> None:
         raise ConfigError(f"controller sample_time {ts} s differs from the step {h} s")
 
 
-def _linear(controller: Any) -> fastpath.LinearState | None:
-    try:
-        return fastpath.LinearState(controller.A, controller.B, controller.C, controller.D)
-    except (AttributeError, ValueError, TypeError):
-        return None
-
-
 def steps_of(duration: float, h: float) -> int:
     """The number of steps of ``duration`` at step ``h`` (ConfigError unless whole)."""
     if h <= 0 or duration <= 0:
@@ -233,9 +227,10 @@ def simulate(
     ``disturbance``: None (the rig's configured signal), a :class:`DisturbanceSpec`, or
     samples d_0..d_N (N or N+1 values). ``seed``, ``noise_std`` and ``divergence_bound``
     default to the rig's settings; ``fast_path`` (default: the rig's) allows the compiled
-    loop for linear controllers (A, B, C, D attributes, zero state after ``reset()``) and
-    FMI CS slaves; it runs the controller's matrices in C, so the Python controller object's
-    own state is not advanced by such a run. ``progress`` shows a tqdm bar on stderr.
+    loop for library controllers (linear ones with A, B, C, D attributes and zero state
+    after ``reset()``, smc) and FMI CS slaves; it runs the controller in its C kernel, so the
+    Python controller object's own state is not advanced by such a run. ``progress`` shows
+    a tqdm bar on stderr.
 
     The record goes chunk by chunk to ``sink`` (``append(k0, k1, arrays)``, then
     ``close()``; ``abort()`` instead, if it has one, when an exception ends the run); by
@@ -535,12 +530,13 @@ def _python_chunk(
 def _run_fast(run: _Run) -> bool:
     """Run with the compiled loop if possible; False if the Python loop must run instead."""
     rig = run.rig
-    lin = _linear(run.controller)
+    params = fastpath.kernel_params(run.controller)
     handles = [s.fmi_handles() for s in rig.slaves]
-    if lin is None or any(hd is None for hd in handles):
+    if params is None or any(hd is None for hd in handles):
         return False
     lib = fastpath.load_library()
-    if lib is None:
+    lin = None if lib is None else fastpath.kernel_controller(lib, params)
+    if lin is None:
         return False
     sp = rig.structure_ports
     out_vr = [sp.vr("displacement"), sp.vr("velocity"), sp.vr("acceleration")]

@@ -11,15 +11,6 @@
 #define SMC_N 4
 #define SMC_LEN (3 + SMC_N * SMC_N + 4 * SMC_N + 3)
 
-static int finite_all(const double *v, long n)
-{
-    long i;
-    for (i = 0; i < n; ++i)
-        if (!isfinite(v[i]))
-            return 0;
-    return 1;
-}
-
 static void copy_real(vco_real *dst, const double *src, long n)
 {
     long i;
@@ -79,9 +70,7 @@ int vco_ctl_init(vco_ctl *c, const double *params, long n_params)
         return VCO_CTL_ERR_SHORT;
     if (params[0] != VCO_CTL_VERSION)
         return VCO_CTL_ERR_VERSION;
-    if (!finite_all(params, n_params))
-        return VCO_CTL_ERR_VALUE;
-    if (!(params[2] > 0.0))
+    if (!(params[2] > 0.0 && isfinite(params[2])))
         return VCO_CTL_ERR_VALUE;
     c->sample_time = params[2];
     c->kind = (int)params[1];

@@ -15,6 +15,8 @@
  *   VCO_CTL_SMC:    Phi (4 x 4, row-major), G_y (4), G_u (4), S (4), S A / (S B2) (4),
  *                   k'' / (S B2), alpha, delta
  *                   (3.55)-(3.56) on the Kalman estimate x_hat_{k+1} = Phi x + G_y y + G_u u.
+ * The coefficients are taken as given (controller_params checks them finite; a compiled loop
+ * that runs a non-finite one stops at the first non-finite u, as its Python loop does).
  * No allocation: all storage is in struct vco_ctl (static maximum sizes, checked by
  * vco_ctl_init). Compile with -DVCO_CTL_FLOAT32 for single precision (vco_real = float);
  * params stay float64 and are rounded once, at init.
@@ -40,7 +42,7 @@ enum {
     VCO_CTL_ERR_VERSION = 2, /* unknown version word */
     VCO_CTL_ERR_KIND = 3,    /* unknown kind */
     VCO_CTL_ERR_SIZE = 4,    /* state dimension above VCO_CTL_MAX_N */
-    VCO_CTL_ERR_VALUE = 5,   /* a non-finite or out-of-range parameter */
+    VCO_CTL_ERR_VALUE = 5,   /* Ts not finite and > 0, or an smc law word out of range */
     VCO_CTL_ERR_LONG = 6     /* params longer than the kind's layout */
 };
 

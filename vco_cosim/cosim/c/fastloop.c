@@ -1,11 +1,14 @@
 /*
- * Compiled master loop of vco-cosim: N coupled communication steps with a linear discrete
- * controller, calling the FMUs' FMI 2.0 Co-Simulation functions directly.
+ * Compiled master loop of vco-cosim: N coupled communication steps with a library
+ * controller (the kernel vco_cosim/control/c/vco_ctl.c: every designed kind), calling the
+ * FMUs' FMI 2.0 Co-Simulation functions directly. cosim/fastpath.py compiles this file
+ * with the kernel's header and source in front of it (one translation unit).
  *
  * Step order (docs/architecture.md), at t_k = k h:
  *   read structure x, v, a (a reflects the command held over [t_{k-1}, t_k));
  *   record them; stop if |a| > bound or x, v, a not finite (control, force stay NaN);
- *   y = a + noise[k];  u = C xi + D y;  xi <- A xi + B y;  stop if u is not finite;
+ *   y = a + noise[k];  u = vco_ctl_step(ctrl, y) (output, then the state's advance);
+ *   stop if u is not finite;
  *   coupled: set (u, x, v) on the actuator (+ host slopes v, a), read its force F,
  *            stop if F is not finite; doStep the actuator, read its end force F_end
  *            (predictor coupling);
@@ -23,6 +26,8 @@
 #include <math.h>
 #include <stddef.h>
 #include <string.h>
+
+#include "../../control/c/vco_ctl.h"
 
 typedef int (*get_real_t)(void *, const unsigned int *, size_t, double *);
 typedef int (*set_real_t)(void *, const unsigned int *, size_t, const double *);
@@ -52,16 +57,6 @@ enum { CRUMB_GET_REAL = 6, CRUMB_SET_REAL = 7, CRUMB_SET_DER = 8, CRUMB_DO_STEP 
 #define MARK(sl, call) (crumb->seq++, crumb->state = (sl)->crumb_base | (call))
 
 typedef struct {
-    long n;          /* controller states */
-    const double *A; /* n x n, row-major */
-    const double *B; /* n */
-    const double *C; /* n */
-    double D;
-    double *xi;      /* state, n (in/out) */
-    double *work;    /* scratch, n */
-} vco_ctrl;
-
-typedef struct {
     double *disturbance, *control, *acceleration, *acceleration_true;
     double *displacement, *velocity, *force;
 } vco_record;
@@ -72,21 +67,10 @@ enum {
     CALL_STRUCT_STEP, CALL_ACT_STEP, CALL_ACT_DER
 };
 
-static double ctrl_step(vco_ctrl *c, double y)
+/* Size of the controller struct, so the caller can hold one (cosim/fastpath.py). */
+long vco_ctl_struct_size(void)
 {
-    long i, j, n = c->n;
-    double u = c->D * y;
-    for (j = 0; j < n; ++j)
-        u += c->C[j] * c->xi[j];
-    for (i = 0; i < n; ++i) {
-        double s = 0.0;
-        const double *row = c->A + i * n;
-        for (j = 0; j < n; ++j)
-            s += row[j] * c->xi[j];
-        c->work[i] = s + c->B[i] * y;
-    }
-    memcpy(c->xi, c->work, (size_t)n * sizeof(double));
-    return u;
+    return (long)sizeof(vco_ctl);
 }
 
 #define FAIL(call, st) do { *fail_call = (call); *fail_status = (st); *k_stop = k; \
@@ -98,7 +82,7 @@ enum { INTERP_D = 1, PREDICT_F = 2, HOST_SLOPES = 4 };
 
 /* Run steps k_begin .. k_end - 1 (dist[0] = d_{k_begin}, noise[0] and the record's rows
  * 0 .. k_end - k_begin - 1 likewise). act == NULL: s is a monolithic rig FMU. */
-static int run_steps(const vco_slave *s, const vco_slave *act, vco_ctrl *ctrl,
+static int run_steps(const vco_slave *s, const vco_slave *act, vco_ctl *ctrl,
                      const double *dist, const double *noise, double h, long k_begin,
                      long k_end, double bound, int flags, vco_record *rec,
                      long *k_stop, int *fail_call, int *fail_status, vco_crumb *crumb)
@@ -126,7 +110,7 @@ static int run_steps(const vco_slave *s, const vco_slave *act, vco_ctrl *ctrl,
             *k_stop = k;
             return VCO_DIVERGED;
         }
-        u = ctrl_step(ctrl, y);
+        u = vco_ctl_step(ctrl, y);
         rec->control[j] = u;
         if (!isfinite(u)) {
             *k_stop = k;
@@ -188,7 +172,7 @@ static int run_steps(const vco_slave *s, const vco_slave *act, vco_ctrl *ctrl,
 
 /* Run steps k_begin .. k_end - 1 (chunk-local arrays, see run_steps) and mark the crumb's
  * last call as returned. act == NULL: s is a monolithic rig FMU. */
-int vco_run(const vco_slave *s, const vco_slave *act, vco_ctrl *ctrl,
+int vco_run(const vco_slave *s, const vco_slave *act, vco_ctl *ctrl,
             const double *dist, const double *noise, double h, long k_begin, long k_end,
             double bound, int flags, vco_record *rec,
             long *k_stop, int *fail_call, int *fail_status, vco_crumb *crumb)
