@@ -3,6 +3,7 @@ equals the Python block over 20,000 samples, for every library kind."""
 
 from __future__ import annotations
 
+import ctypes
 import shutil
 import subprocess
 from pathlib import Path
@@ -78,7 +79,7 @@ def test_hex_literals_are_exact() -> None:
 
 
 @needs_gcc
-@pytest.mark.parametrize("kind", ["none", "lqr", "smc"])
+@pytest.mark.parametrize("kind", ["none", "lqr", "smc", "adaptive-lqr"])
 def test_c_program_equals_the_python_block(kind: str, tmp_path: Path) -> None:
     controller = design_controller(kind, {}, TS)
     y = acceleration()
@@ -89,6 +90,62 @@ def test_c_program_equals_the_python_block(kind: str, tmp_path: Path) -> None:
         return
     assert np.linalg.norm(u_py) > 0.0
     assert relative_error(u_c, u_py) <= REL_TOL
+
+
+#: VCO-LQR-A with 40 evaluations of 500 samples and bounds that reach unstable gains
+#: (θ < -1.5 or so), so the guard rejects updates: its C test (Routh-Hurwitz) must give
+#: the verdicts of the Python one (eigenvalues), or θ, and then u, would part.
+GUARDED = {"m": 500, "lower": -3.0, "upper": -0.9, "theta0": [-1.0] * 4, "a": 1e3, "d": 0.8,
+           "guard": True}  # fmt: skip
+
+
+@needs_gcc
+@pytest.mark.parametrize("relative", [False, True])
+def test_adaptive_lqr_c_program_equals_python_with_the_guard(relative, tmp_path: Path) -> None:
+    controller = design_controller("adaptive-lqr", {**GUARDED, "relative": relative}, TS)
+    y = acceleration()
+    u_py = python_commands(controller, y)
+    history = controller.history
+    assert len(history) == N_STEPS // (2 * GUARDED["m"])
+    assert history["guard_rejected"].any() and not history["guard_rejected"].all()
+    assert relative_error(c_commands(controller, y, tmp_path), u_py) <= REL_TOL
+
+
+@needs_gcc
+def test_c_guard_agrees_with_the_eigenvalue_guard(tmp_path: Path) -> None:
+    """vco_ctl_adaptive_stable vs AdaptiveLQRController.is_design_stable on random θ, away
+    from the boundary (a pole with |Re s| > 1e-6 |s|: far outside the rounding of either)."""
+    controller = design_controller("adaptive-lqr", {}, TS)
+    lib, handle = _kernel_library(controller, tmp_path)
+    plant = controller.plant
+    verdicts = []
+    for theta in np.random.default_rng(3).uniform(-3.0, 3.0, size=(400, 4)):
+        s = np.linalg.eigvals(plant.A + plant.B2 @ controller.gain(theta))
+        if np.min(np.abs(s.real) / np.abs(s)) < 1e-6:
+            continue
+        c_verdict = bool(lib.vco_ctl_adaptive_stable(handle, _c_doubles(theta)))
+        assert c_verdict == controller.is_design_stable(theta), theta
+        verdicts.append(c_verdict)
+    assert len(verdicts) > 300 and 0 < sum(verdicts) < len(verdicts)
+
+
+def _c_doubles(values: np.ndarray) -> ctypes.Array:
+    return (ctypes.c_double * len(values))(*[float(v) for v in values])
+
+
+def _kernel_library(controller, folder: Path) -> tuple[ctypes.CDLL, ctypes.Array]:
+    """The kernel as a shared library, and a vco_ctl initialised with the controller."""
+    lib_path = folder / "vco_ctl.so"
+    ctl = [str(p) for p in cexport.kernel_sources() if p.suffix == ".c"]
+    cmd = ["gcc", "-O2", "-shared", "-fPIC", "-o", str(lib_path), *ctl, "-lm"]
+    subprocess.run(cmd, check=True)
+    lib = ctypes.CDLL(str(lib_path))
+    params = cexport.controller_params(controller)
+    handle = ctypes.create_string_buffer(1 << 16)
+    lib.vco_ctl_init.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long]
+    lib.vco_ctl_adaptive_stable.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    assert lib.vco_ctl_init(handle, _c_doubles(params), params.size) == 0
+    return lib, handle
 
 
 @needs_gcc

@@ -66,3 +66,30 @@ def test_a_users_python_controller_runs_in_the_python_loop(fmus) -> None:
     with build_rig(cfg) as rig:
         res = simulate(rig, Damper(), fast_path=True)
     assert res.stable and not res.fast_path
+
+
+def assert_same_frame(a, b) -> None:
+    assert list(a.columns) == list(b.columns) and len(a) == len(b) > 0
+    for column in a.columns:
+        x, y = a[column].to_numpy(), b[column].to_numpy()
+        if x.dtype.kind in "fc":
+            assert np.allclose(x, y, rtol=REL_TOL, atol=0.0, equal_nan=True), column
+        else:
+            assert (x == y).all(), column
+
+
+def test_adaptive_lqr_runs_compiled_as_in_python(fmus) -> None:
+    """Evaluations of 230 samples (not a divisor of the 4000-step chunk: windows span
+    chunks), the guard on: record, history and evaluations as from the Python loop."""
+    cfg = kind_config("adaptive-lqr", duration=0.25, m=230, guard=True)
+    if fastpath.load_library() is None:
+        pytest.skip("no C compiler")
+    with build_rig(cfg) as rig:
+        ctrl = design_from_config(cfg, rig)
+        fast = simulate(rig, ctrl, fast_path=True)
+        fast_frames = ctrl.history, ctrl.evaluations
+        slow = simulate(rig, ctrl, fast_path=False)
+    assert_same_record(fast, slow)
+    assert len(fast_frames[0]) == 5000 // 460
+    assert_same_frame(fast_frames[0], ctrl.history)
+    assert_same_frame(fast_frames[1], ctrl.evaluations)

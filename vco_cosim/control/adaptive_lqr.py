@@ -50,7 +50,7 @@ from vco_cosim.control.kalman import DEFAULT_NOISE_RATIO, kalman_gain
 from vco_cosim.control.lqr import closed_loop_design_poles, lqg_compensator, lqr_gain
 from vco_cosim.errors import DesignError, SimulationError, plain
 from vco_cosim.tuning.gains import TABLE_5_1
-from vco_cosim.tuning.spsa import NLSPSA
+from vco_cosim.tuning.spsa import NLSPSA, SplitMix64
 from vco_cosim.vco.model import DesignPlant, design_plant
 from vco_cosim.vco.params import ActuatorParams, VCOParams
 
@@ -112,13 +112,47 @@ def design_loop_radius(plant: DesignPlant, K: np.ndarray, L: np.ndarray, Ts: flo
     return float(np.max(np.abs(z)))
 
 
+def gauss_jordan_inverse(matrix: np.ndarray) -> np.ndarray:
+    """The inverse by Gauss-Jordan elimination with partial pivoting, in the operation order
+    of the C kernel's (control/c/vco_ctl.c ``invert``): the observer matrix of a gain is
+    ill-conditioned (T/2 A_o has entries ~1e6), and any two inverses differ by ~cond x eps;
+    the same algorithm makes the Python block and the kernel agree to the last bits."""
+    a = [[float(v) for v in row] for row in matrix]
+    n = len(a)
+    inv = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+    for k in range(n):
+        piv = k
+        for i in range(k + 1, n):
+            if abs(a[i][k]) > abs(a[piv][k]):
+                piv = i
+        if a[piv][k] == 0.0:
+            return np.full((n, n), np.nan)  # singular: the commands turn NaN, the run stops
+        a[k], a[piv], inv[k], inv[piv] = a[piv], a[k], inv[piv], inv[k]
+        d = a[k][k]
+        a[k] = [v / d for v in a[k]]
+        inv[k] = [v / d for v in inv[k]]
+        for i in range(n):
+            if i != k:
+                f = a[i][k]
+                a[i] = [v - f * w for v, w in zip(a[i], a[k], strict=True)]
+                inv[i] = [v - f * w for v, w in zip(inv[i], inv[k], strict=True)]
+    return np.array(inv)
+
+
 class _GuardedNLSPSA(NLSPSA):
-    """NLSPSA whose update is rejected when ``accept(θ_{k+1})`` is False."""
+    """NLSPSA whose update is rejected when ``accept(θ_{k+1})`` is False, with Δ_k drawn
+    from SplitMix64 (one word per iteration, seeded by the tuning's seed), as the C kernel
+    (control/c/vco_ctl.c) draws them: both give the same sequence bit for bit."""
 
     def __init__(self, *args: Any, accept: Any = None, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.accept = accept
         self.guard_rejections: list[int] = []
+        self.signs = SplitMix64(int(kwargs["seed"]))
+
+    def _points(self, theta: np.ndarray, c_k: float) -> tuple[np.ndarray, np.ndarray]:
+        delta = self.signs.signs(theta.size)
+        return np.vstack([theta + c_k * delta, theta - c_k * delta]), delta
 
     def _update(self, gradient: np.ndarray, a_k: float) -> tuple[np.ndarray, bool]:
         step, rejected = super()._update(gradient, a_k)
@@ -190,7 +224,7 @@ class AdaptiveLQRController:
         h = 0.5 * self.sample_time
         n = self._obs_a.shape[0]
         self._k = k[0].copy()
-        self._m_inv = np.linalg.inv(np.eye(n) - h * (self._obs_a + self._obs_bu @ k))
+        self._m_inv = gauss_jordan_inverse(np.eye(n) - h * (self._obs_a + self._obs_bu @ k))
         self._version += 1
 
     # --- the block ---------------------------------------------------------------------
@@ -221,6 +255,11 @@ class AdaptiveLQRController:
     @property
     def state(self) -> np.ndarray:
         return self._s.copy()
+
+    @property
+    def theta_applied(self) -> np.ndarray:
+        """θ of the gain the block applies now (the current evaluation's point)."""
+        return self._theta_applied.copy()
 
     @state.setter
     def state(self, value: np.ndarray) -> None:
@@ -265,6 +304,21 @@ class AdaptiveLQRController:
         self._s = np.asarray(s_end, dtype=float).copy()
         if self._sample % self.tuning.m == 0:
             self._close_evaluation()
+
+    def close_window(self, sum_y2: float, n_samples: int) -> np.ndarray:
+        """For compiled loops that run the observer (control/c/vco_ctl.c, external tuning):
+        the sum of y² over the next ``n_samples`` samples (at most ``samples_to_switch``);
+        closes the evaluation when the interval is complete, as ``step`` would. The gain's
+        θ to apply from the next sample on."""
+        if not 0 < n_samples <= self.samples_to_switch:
+            raise SimulationError(
+                f"close_window takes 1..{self.samples_to_switch} samples, got {n_samples}"
+            )
+        self._acc += sum_y2
+        self._sample += n_samples
+        if self._sample % self.tuning.m == 0:
+            self._close_evaluation()
+        return self._theta_applied.copy()
 
     def _close_evaluation(self) -> None:
         value = self._acc * self.sample_time  # (5.7): (1/fs) Σ y²

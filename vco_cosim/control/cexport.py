@@ -15,12 +15,14 @@ from typing import Any
 import numpy as np
 
 from vco_cosim.atomic import write_text
+from vco_cosim.control.adaptive_lqr import AdaptiveLQRController
 from vco_cosim.control.smc import SMCController
 from vco_cosim.errors import ConfigError
 
 C_DIR = Path(__file__).with_name("c")
 VERSION = 1
-KIND_LINEAR, KIND_SMC = 1, 2
+KIND_LINEAR, KIND_SMC, KIND_ADAPTIVE_LQR = 1, 2, 3
+_SEED_LIMIT = 2**53  # a seed is a params word: exact in float64
 
 #: what ``write_c`` writes besides the kernel sources
 PARAMS_FILE, TEST_FILE = "vco_ctl_params.c", "vco_ctl_test.c"
@@ -51,6 +53,20 @@ def _smc_words(controller: Any) -> list[float]:
     return [*rows, *gy, *gu, *s, *sa, gain, float(law["alpha"]), float(law["delta"])]
 
 
+def _adaptive_words(controller: Any) -> list[float]:
+    """Design plant A, B2, observer A_o, B_u, L, K_initial, then the tuning (Table 5.1 and
+    the switches) of a VCO-LQR-A block (adaptive_lqr.py)."""
+    t = controller.tuning
+    if not (isinstance(t.seed, int) and 0 <= t.seed < _SEED_LIMIT):
+        raise ConfigError(f"adaptive-lqr seed must be an integer in [0, 2^53), got {t.seed!r}")
+    p = controller.K_initial.size
+    bounds = [*np.broadcast_to(t.lower, p), *np.broadcast_to(t.upper, p)]
+    words = [*_flat(controller.plant.A), *_flat(controller.plant.B2), *_flat(controller._obs_a)]
+    words += [*_flat(controller._obs_bu), *_flat(controller.L), *_flat(controller.K_initial)]
+    words += [t.a, t.c, t.d, float(t.m), *bounds, *_flat(np.broadcast_to(t.theta0, p))]
+    return [*words, float(t.seed), float(t.guard), float(t.relative), float(t.enabled)]
+
+
 def controller_params(controller: Any, *, require_finite: bool = True) -> np.ndarray:
     """The kernel's parameter vector for a library controller (ConfigError otherwise, and
     for non-finite coefficients unless ``require_finite`` is False: the compiled loop runs
@@ -59,6 +75,9 @@ def controller_params(controller: Any, *, require_finite: bool = True) -> np.nda
     head = [float(VERSION)]
     if isinstance(controller, SMCController):
         words = [float(KIND_SMC), float(controller.sample_time), *_smc_words(controller)]
+    elif isinstance(controller, AdaptiveLQRController):
+        words = [float(KIND_ADAPTIVE_LQR), float(controller.sample_time)]
+        words += _adaptive_words(controller)
     elif all(hasattr(controller, name) for name in ("A", "B", "C", "D")):
         words = [float(KIND_LINEAR), float(controller.sample_time), *_linear_words(controller)]
     else:

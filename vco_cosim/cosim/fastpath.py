@@ -109,6 +109,10 @@ def load_library() -> Any | None:
     lib.vco_ctl_struct_size.restype = c_long
     lib.vco_ctl_init.restype = c_int
     lib.vco_ctl_init.argtypes = [c_void_p, _PD, c_long]
+    lib.vco_ctl_adaptive_external.argtypes = [c_void_p, c_int]
+    lib.vco_ctl_adaptive_take_sum.restype = c_double
+    lib.vco_ctl_adaptive_take_sum.argtypes = [c_void_p]
+    lib.vco_ctl_adaptive_apply.argtypes = [c_void_p, _PD]
     return lib
 
 
@@ -138,6 +142,7 @@ class KernelController:
     (cexport.controller_params) at its initial state."""
 
     def __init__(self, lib: Any, params: np.ndarray) -> None:
+        self.lib = lib
         self.params = np.ascontiguousarray(params, dtype=float)
         self.memory = ctypes.create_string_buffer(int(lib.vco_ctl_struct_size()))
         status = lib.vco_ctl_init(self.address, _ptr(self.params), self.params.size)
@@ -147,6 +152,23 @@ class KernelController:
     @property
     def address(self) -> int:
         return ctypes.addressof(self.memory)
+
+    @property
+    def adaptive(self) -> bool:
+        return int(self.params[1]) == cexport.KIND_ADAPTIVE_LQR
+
+    def tune_externally(self) -> None:
+        """VCO-LQR-A: the caller closes the evaluations (:func:`run_adaptive`)."""
+        self.lib.vco_ctl_adaptive_external(self.address, 1)
+
+    def take_sum(self) -> float:
+        """VCO-LQR-A: sum of y² since the last call (then zero)."""
+        return float(self.lib.vco_ctl_adaptive_take_sum(self.address))
+
+    def apply(self, theta: np.ndarray) -> None:
+        """VCO-LQR-A: run at the gain (1 + θ) K_initial (5.8) from the next sample on."""
+        self._theta = np.ascontiguousarray(theta, dtype=float)
+        self.lib.vco_ctl_adaptive_apply(self.address, _ptr(self._theta))
 
 
 def kernel_params(controller: Any) -> np.ndarray | None:
@@ -167,9 +189,38 @@ def kernel_controller(lib: Any, params: np.ndarray) -> KernelController | None:
         return None
 
 
-def record_struct(arrays: dict[str, np.ndarray]) -> CRecord:
-    """The recorder's arrays as a C struct of pointers."""
-    return CRecord(*[_ptr(arrays[name]) for name, _ in CRecord._fields_])
+def record_struct(arrays: dict[str, np.ndarray], offset: int = 0) -> CRecord:
+    """The recorder's arrays (from row ``offset`` on) as a C struct of pointers."""
+    return CRecord(*[_ptr(arrays[name][offset:]) for name, _ in CRecord._fields_])
+
+
+def window_runner(ctrl: KernelController, controller: Any, run: Any) -> Any:
+    """``run(k0, k1, j0, dist, noise)`` (steps k0..k1-1 from chunk row j0: run_chunk's
+    status tuple) wrapped for VCO-LQR-A: the kernel runs the observer, the Python block
+    closes every evaluation of m samples (with the kernel's sum of y²: NLSPSA, its guard)
+    and hands the kernel the next gain, so ``history``/``evaluations`` come out as from the
+    Python loop. Other kinds: ``run`` itself."""
+    if not ctrl.adaptive:
+        return run
+    ctrl.tune_externally()
+    ctrl.apply(controller.theta_applied)
+    pending = [0]  # samples of the current evaluation already run
+
+    def windows(k0: int, k1: int, j0: int, dist: np.ndarray, noise: np.ndarray) -> Any:
+        k, result = k0, (DONE, k1, 0, 0)
+        while k < k1:
+            steps = min(controller.samples_to_switch - pending[0], k1 - k)
+            result = run(k, k + steps, j0 + k - k0, dist, noise)
+            if result[0] != DONE:
+                return result
+            pending[0] += steps
+            if pending[0] == controller.samples_to_switch:
+                ctrl.apply(controller.close_window(ctrl.take_sum(), pending[0]))
+                pending[0] = 0
+            k += steps
+        return result
+
+    return windows
 
 
 def run_chunk(

@@ -550,12 +550,17 @@ def _run_fast(run: _Run) -> bool:
             [ap.vr("force_output")],
             [ap.vr("command_input"), ap.vr("host_displacement"), ap.vr("host_velocity")],
         )
-    rec = fastpath.record_struct(run.buf)
+
+    def steps(k0: int, k1: int, j0: int, dist: np.ndarray, noise: np.ndarray) -> Any:
+        rec = fastpath.record_struct(run.buf, j0)
+        return fastpath.run_chunk(
+            lib, s_c, a_c, lin, dist[j0:], noise[j0:], run.h, k0, k1, run.bound, run.flags, rec
+        )
+
+    run_steps = fastpath.window_runner(lin, run.controller, steps)
 
     def chunk(k0: int, k1: int, dist: np.ndarray, noise: np.ndarray) -> None:
-        status, k_stop, call, fmi_status = fastpath.run_chunk(
-            lib, s_c, a_c, lin, dist, noise, run.h, k0, k1, run.bound, run.flags, rec
-        )
+        status, k_stop, call, fmi_status = run_steps(k0, k1, 0, dist, noise)
         if status == fastpath.DIVERGED:
             run.k_stop = k_stop
             raise _Diverged

@@ -7,8 +7,8 @@ so each m-sample interval runs on a compiled loop and the state carries over:
 - :func:`run_adaptive_linear` - a linear time-invariant rig (:mod:`.linear_rig`): the
   exact sampled-data closed loop of each interval, simulated by the ``dss`` kernel;
 - :func:`run_adaptive_fmu` - any FMU rig (also time-varying, S2/S3): the master's compiled
-  loop (:mod:`vco_cosim.cosim.fastpath`) interval by interval, with the controller's
-  matrices swapped in place between intervals.
+  loop (:mod:`vco_cosim.cosim.fastpath`) with the block's C kernel, interval by interval,
+  the Python block closing each evaluation (fastpath.window_runner).
 
 Both produce the master's columns for the same seed (same disturbance and sensor noise
 samples) and leave the controller's ``history``/``evaluations`` as ``step`` would; the
@@ -113,22 +113,23 @@ def run_adaptive_fmu(
     if lib is None or any(hd is None for hd in handles):
         raise SimulationError("run_adaptive_fmu needs FMI CS slaves and the compiled loop")
     s_c, a_c = _c_slaves(rig, handles, fastpath)
-    state = fastpath.LinearState(*controller.linear_matrices())
-    k = 0
-    while k < n:
-        steps = min(controller.samples_to_switch, n - k)
-        _load(state, controller)
-        c_rec = fastpath.record_struct({name: col[k : k + steps] for name, col in rec.items()})
-        status, k_stop, _, _ = fastpath.run_chunk(  # its arrays hold this interval only
-            lib, s_c, a_c, state, dist[k : k + steps + 1], noise[k : k + steps], h, k,
-            k + steps, rig.divergence_bound, rig.coupling_flags(), c_rec,
+    params = fastpath.kernel_params(controller)
+    kernel = None if params is None else fastpath.kernel_controller(lib, params)
+    if kernel is None or not kernel.adaptive:
+        raise SimulationError("run_adaptive_fmu runs an adaptive-lqr block (its C kernel)")
+
+    def steps(k0: int, k1: int, j0: int, d: np.ndarray, nz: np.ndarray) -> Any:
+        return fastpath.run_chunk(  # the arrays from row j0 = k0 on
+            lib, s_c, a_c, kernel, d[j0:], nz[j0:], h, k0, k1, rig.divergence_bound,
+            rig.coupling_flags(), fastpath.record_struct(rec, j0),
         )  # fmt: skip
-        if status == fastpath.DIVERGED:
-            return _frame(h, dist, rec, k_stop + 1)
-        if status != fastpath.DONE:
-            raise SimulationError(f"FMI error in the compiled loop at step {k_stop}")
-        controller.advance(rec["acceleration"][k : k + steps], state.xi[: controller.state.size])
-        k += steps
+
+    run = fastpath.window_runner(kernel, controller, steps)
+    status, k_stop, _, _ = run(0, n, 0, dist, noise)
+    if status == fastpath.DIVERGED:
+        return _frame(h, dist, rec, k_stop + 1)
+    if status != fastpath.DONE:
+        raise SimulationError(f"FMI error in the compiled loop at step {k_stop}")
     return _frame(h, dist, rec, n)
 
 
@@ -149,18 +150,6 @@ def _c_slaves(rig: Any, handles: list, fastpath: Any) -> tuple[Any, Any]:
     ap = rig.actuator_ports
     a_in = [ap.vr("command_input"), ap.vr("host_displacement"), ap.vr("host_velocity")]
     return s_c, fastpath.c_slave(handles[1], [ap.vr("force_output")], a_in)
-
-
-def _load(state: Any, controller: Any) -> None:
-    """Copy the controller's current matrices and state into the C loop's arrays."""
-    a, b, c, d = controller.linear_matrices()
-    n = a.shape[0]
-    np.copyto(state.A, a.reshape(n, n))
-    np.copyto(state.B, b.reshape(n))
-    np.copyto(state.C, c.reshape(n))
-    state.D = float(d[0, 0])
-    state.c.D = state.D
-    state.xi[:n] = controller.state
 
 
 def interval_sums(y: np.ndarray, fs: float, m: int = 1000) -> np.ndarray:

@@ -67,6 +67,32 @@ def executor_evaluator(executor: Any) -> Evaluator:
     return evaluate
 
 
+_MASK64 = (1 << 64) - 1
+
+
+class SplitMix64:
+    """SplitMix64 (Steele, Lea, Flood 2014): a 64-bit state advanced by a constant, then
+    mixed; one word per call. Small enough to write in C (control/c/vco_ctl.c does), so a
+    Python block and its C kernel draw the same perturbations bit for bit."""
+
+    def __init__(self, seed: int) -> None:
+        self.state = int(seed) & _MASK64
+
+    def next_word(self) -> int:
+        self.state = (self.state + 0x9E3779B97F4A7C15) & _MASK64
+        z = self.state
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK64
+        return z ^ (z >> 31)
+
+    def signs(self, p: int) -> np.ndarray:
+        """Δ of p <= 64 components from one word: +1 where bit i is set, else -1."""
+        if not 0 < p <= 64:
+            raise ConfigError(f"SplitMix64 signs: 1..64 components per word, got {p}")
+        word = self.next_word()
+        return np.array([1.0 if (word >> i) & 1 else -1.0 for i in range(p)])
+
+
 def saturate(step: np.ndarray, d: float) -> np.ndarray:
     """δ of (5.6): sgn(x_i) min(|x_i|, d) per component."""
     return np.sign(step) * np.minimum(np.abs(step), d)

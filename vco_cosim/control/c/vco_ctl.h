@@ -14,7 +14,19 @@
  *                   u = C xi + D y, xi <- A xi + B y;
  *   VCO_CTL_SMC:    Phi (4 x 4, row-major), G_y (4), G_u (4), S (4), S A / (S B2) (4),
  *                   k'' / (S B2), alpha, delta
- *                   (3.55)-(3.56) on the Kalman estimate x_hat_{k+1} = Phi x + G_y y + G_u u.
+ *                   (3.55)-(3.56) on the Kalman estimate x_hat_{k+1} = Phi x + G_y y + G_u u;
+ *   VCO_CTL_ADAPTIVE_LQR (VCO-LQR-A, chapter 5, control/adaptive_lqr.py):
+ *                   A (4 x 4), B2 (4) of the design plant (2.8), A_o = A - L Cy (4 x 4),
+ *                   B_u = B2 - L Du (4), L (4), K_initial (4), a, c, d, m, lower (4),
+ *                   upper (4), theta0 (4), seed (integer < 2^53), guard, relative, enabled.
+ *                   Observer (Tustin) with u_k = K_k x_hat_k, K = (1 + theta) K_initial
+ *                   (5.8); every m samples L-hat = Ts sum y^2 (5.7); after the + and the -
+ *                   evaluation NLSPSA (5.5)-(5.6) updates theta (clipped to the bounds).
+ *                   Delta_k: one SplitMix64 word per iteration (state starts at seed),
+ *                   Delta_k,i = +1 if bit i is set, else -1 (tuning/spsa.py, the same).
+ *                   Guard: an update whose design loop has eig(A + B2 K) or eig(A_o) with
+ *                   Re >= 0 (the Tustin loop's pole on or outside |z| = 1) is rejected;
+ *                   tested by Routh-Hurwitz on the characteristic polynomial (no LAPACK).
  * The coefficients are taken as given (controller_params checks them finite; a compiled loop
  * that runs a non-finite one stops at the first non-finite u, as its Python loop does).
  * No allocation: all storage is in struct vco_ctl (static maximum sizes, checked by
@@ -33,7 +45,8 @@ typedef double vco_real;
 #define VCO_CTL_VERSION 1
 #define VCO_CTL_MAX_N 32 /* largest linear state dimension */
 
-enum { VCO_CTL_LINEAR = 1, VCO_CTL_SMC = 2 };
+enum { VCO_CTL_LINEAR = 1, VCO_CTL_SMC = 2, VCO_CTL_ADAPTIVE_LQR = 3 };
+#define VCO_CTL_P 4 /* states of the design plant, tuning parameters of VCO-LQR-A */
 
 /* vco_ctl_init's results */
 enum {
@@ -46,6 +59,21 @@ enum {
     VCO_CTL_ERR_LONG = 6     /* params longer than the kind's layout */
 };
 
+/* VCO-LQR-A's tuning (double, at the rate of its evaluations) */
+typedef struct vco_ctl_spsa {
+    double A[VCO_CTL_P * VCO_CTL_P], B2[VCO_CTL_P]; /* design plant, for the guard */
+    double Ao[VCO_CTL_P * VCO_CTL_P], Bu[VCO_CTL_P], L[VCO_CTL_P], K0[VCO_CTL_P];
+    double a, c, d, lower[VCO_CTL_P], upper[VCO_CTL_P], theta0[VCO_CTL_P];
+    unsigned long long seed, rng; /* SplitMix64 state */
+    long m;                       /* samples per evaluation */
+    int guard, relative, enabled, external, observer_stable;
+    /* state */
+    double theta[VCO_CTL_P], delta[VCO_CTL_P], applied[VCO_CTL_P], values[2];
+    double acc;                   /* sum of y^2 over the current evaluation */
+    long sample, iteration, guard_rejections;
+    int side;                     /* 0: theta + c Delta, 1: theta - c Delta */
+} vco_ctl_spsa;
+
 typedef struct vco_ctl {
     int kind;
     long n;                                  /* state dimension */
@@ -57,7 +85,10 @@ typedef struct vco_ctl {
     vco_real Gu[VCO_CTL_MAX_N];              /* smc: G_u */
     vco_real Sa[VCO_CTL_MAX_N];              /* smc: S A / (S B2) */
     vco_real gain, alpha, delta;             /* smc: k''/(S B2), alpha, delta */
-    vco_real x[VCO_CTL_MAX_N];               /* state: xi or x_hat */
+    vco_real Minv[VCO_CTL_P * VCO_CTL_P];    /* adaptive: (I - T/2 (A_o + B_u K))^-1 */
+    vco_real K[VCO_CTL_P], hL[VCO_CTL_P];    /* adaptive: K_k, T/2 L */
+    vco_ctl_spsa spsa;                       /* adaptive: tuning */
+    vco_real x[VCO_CTL_MAX_N];               /* state: xi, x_hat or s */
     vco_real work[VCO_CTL_MAX_N];            /* scratch of advance */
 } vco_ctl;
 
@@ -66,5 +97,12 @@ void vco_ctl_reset(vco_ctl *c);
 vco_real vco_ctl_output(const vco_ctl *c, vco_real y);
 void vco_ctl_advance(vco_ctl *c, vco_real y);
 vco_real vco_ctl_step(vco_ctl *c, vco_real y);
+
+/* VCO-LQR-A only. A compiled loop may drive the tuning itself (external = 1): the kernel
+ * then only sums y^2 and runs the observer at the gain it is given. */
+void vco_ctl_adaptive_external(vco_ctl *c, int external);
+double vco_ctl_adaptive_take_sum(vco_ctl *c);              /* sum y^2 so far; zeroes it */
+void vco_ctl_adaptive_apply(vco_ctl *c, const double *theta); /* K = (1 + theta) K_initial */
+int vco_ctl_adaptive_stable(const vco_ctl *c, const double *theta); /* the guard's verdict */
 
 #endif
