@@ -189,3 +189,93 @@ def _init_status(params: np.ndarray, folder: Path) -> int:
     inc = f"-I{cexport.C_DIR}"
     subprocess.run(["gcc", inc, "-o", str(exe), str(src), *ctl, "-lm"], check=True)
     return int(subprocess.run([str(exe)], capture_output=True, text=True).stdout)
+
+
+class CompiledBlock:
+    """The kernel written by write_c, built as a shared library: a controller block
+    (sample_time, reset, step) for the master's Python loop."""
+
+    def __init__(self, controller, folder: Path, float32: bool) -> None:
+        files = cexport.write_c(controller, folder, float32=float32)
+        sources = [str(p) for p in files if p.suffix == ".c" and p.name != cexport.TEST_FILE]
+        lib_path = folder / "vco_ctl.so"
+        cmd = ["gcc", "-O2", "-shared", "-fPIC", "-o", str(lib_path), *sources, "-lm"]
+        subprocess.run(cmd, check=True)
+        self.lib = ctypes.CDLL(str(lib_path))
+        real = ctypes.c_float if float32 else ctypes.c_double
+        self.lib.vco_ctl_step.restype = real
+        self.lib.vco_ctl_step.argtypes = [ctypes.c_void_p, real]
+        self.lib.vco_ctl_reset.argtypes = [ctypes.c_void_p]
+        params = (ctypes.c_double * cexport.controller_params(controller).size).in_dll(
+            self.lib, "vco_ctl_params"
+        )
+        n = ctypes.c_long.in_dll(self.lib, "vco_ctl_n_params").value
+        self.memory = ctypes.create_string_buffer(1 << 16)
+        self.lib.vco_ctl_init.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long]
+        assert self.lib.vco_ctl_init(self.memory, params, n) == 0
+        self.sample_time = controller.sample_time
+
+    def reset(self) -> None:
+        self.lib.vco_ctl_reset(self.memory)
+
+    def step(self, y: float) -> float:
+        return float(self.lib.vco_ctl_step(self.memory, y))
+
+
+#: the line a float32 controller must keep: its closed-loop peak reduction within 0.1 dB of
+#: its float64 build's. (Rounding the coefficients to 24 bits moves the RCO's sampled loop
+#: poles by ~1e-7 relative; the poles nearest z = 1 are |z| = 0.998, so the state's
+#: rounding noise is amplified ~500x to ~3e-5 relative: far below 0.1 dB = 1.2 %.)
+FLOAT32_DB = 0.1
+
+
+def rco_config(kind: str):
+    from vco_cosim.cosim.config import RigConfig
+
+    return RigConfig.from_dict(
+        {
+            "simulation": {"step": TS, "duration": 2.0, "seed": 1},
+            "structure": {"preset": "rco"},
+            "actuator": {"preset": "proof-mass"},
+            "disturbance": {"kind": "white-noise", "variance": 1.0},
+            "controller": {"kind": kind},
+        },
+        source="rco.toml",
+    )
+
+
+def peak_reduction(rig, cfg, controller) -> float:
+    """reduction_db at the RCO's open-loop peak, from runs and their H1 estimates (as
+    `vco-cosim frf --method estimate` computes it)."""
+    from vco_cosim.analysis.frf import estimate_from_result, frf_db
+    from vco_cosim.analysis.peaks import peak_table
+    from vco_cosim.cosim.master import simulate
+
+    est = {}
+    for name, ctrl in (("open", None), ("closed", controller)):
+        res = simulate(rig, ctrl, cfg.duration, cfg.step)
+        assert res.stable, res.message
+        f, h, _ = estimate_from_result(res.data)
+        est[name] = frf_db(h)
+    table = peak_table(f, est["open"], est["closed"], fmin=cfg.band[0], fmax=cfg.band[1])
+    assert len(table) == 1
+    return float(table["reduction_db"].iloc[0])
+
+
+@needs_gcc
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["lqr", "smc", "adaptive-lqr"])
+def test_float32_keeps_the_peak_reduction_on_the_rco(kind: str, fmus, tmp_path: Path) -> None:
+    from vco_cosim.cosim.rig import build_rig
+    from vco_cosim.cosim.runner import design_from_config
+
+    cfg = rco_config(kind)
+    with build_rig(cfg) as rig:
+        controller = design_from_config(cfg, rig)
+        reductions = {}
+        for float32 in (False, True):
+            folder = tmp_path / ("f32" if float32 else "f64")
+            block = CompiledBlock(controller, folder, float32)
+            reductions[float32] = peak_reduction(rig, cfg, block)
+    assert reductions[False] < -10.0  # the controller attenuates the peak
+    assert abs(reductions[True] - reductions[False]) <= FLOAT32_DB, reductions
