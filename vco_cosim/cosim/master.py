@@ -228,9 +228,10 @@ def simulate(
     samples d_0..d_N (N or N+1 values). ``seed``, ``noise_std`` and ``divergence_bound``
     default to the rig's settings; ``fast_path`` (default: the rig's) allows the compiled
     loop for library controllers (linear ones with A, B, C, D attributes and zero state
-    after ``reset()``, smc) and FMI CS slaves; it runs the controller in its C kernel, so the
-    Python controller object's own state is not advanced by such a run. ``progress`` shows
-    a tqdm bar on stderr.
+    after ``reset()``, smc, adaptive-lqr) and FMI CS slaves; it runs the controller in its C
+    kernel, so the Python controller object's own state is not advanced by such a run
+    (adaptive-lqr's ``history`` and ``evaluations`` are: the block closes each evaluation).
+    ``progress`` shows a tqdm bar on stderr.
 
     The record goes chunk by chunk to ``sink`` (``append(k0, k1, arrays)``, then
     ``close()``; ``abort()`` instead, if it has one, when an exception ends the run); by
