@@ -26,6 +26,8 @@ DEFAULT_STEP = 5e-5
 MAX_ACTUATOR_ERROR = 1.0
 DEFAULT_DIVERGENCE_BOUND = 1e6  # m/s^2 on |a|: far above any controlled response
 INTERFACES = ("auto", "cs", "me")
+#: integrators of a Model-Exchange slave (cosim/me_compiled.py, or CVode in cosim/slaves.py)
+ME_SOLVERS = ("compiled", "cvode")
 SECTIONS = (
     "simulation",
     "structure",
@@ -51,6 +53,7 @@ class SlaveSpec:
     parameters: dict[str, float] = field(default_factory=dict)
     interface: str = "auto"
     rtol: float = 1e-9
+    me_solver: str = "compiled"
 
 
 @dataclass
@@ -297,7 +300,7 @@ class _Parser:
         cfg.band = (low, high)
 
     def slave(self, section: str, t: dict[str, Any], role: str) -> SlaveSpec:
-        common = ("preset", "fmu", "ports", "parameters", "interface", "rtol")
+        common = ("preset", "fmu", "ports", "parameters", "interface", "rtol", "me_solver")
         extra = (
             "stiffness_error",
             "damping_error",
@@ -325,6 +328,7 @@ class _Parser:
         spec.parameters = self.parameters(section, t.get("parameters", {}))
         spec.interface = self.string(section, t, "interface", "auto", INTERFACES)
         spec.rtol = self.number(section, t, "rtol", 1e-9, lambda v: 0 < v < 1, "in (0, 1)")
+        spec.me_solver = self.string(section, t, "me_solver", "compiled", ME_SOLVERS)
         if isinstance(spec, ActuatorSpec):
             self.actuator_extra(section, t, spec)
         return spec

@@ -574,6 +574,9 @@ def _run_fast(run: _Run) -> bool:
 def _fmi_error(rig: Rig, call: int, status: int, t: float, h: float) -> SimulationError:
     who, fn = fastpath.CALLS.get(call, ("structure", "an FMI call"))
     slave = rig.structure if who == "structure" else rig.actuator
+    own = getattr(slave, "step_failure", None)  # an adapter's own message (me_compiled)
+    if own is not None and own():
+        return SimulationError(own())
     labels = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
     label = labels[status] if 0 <= status < len(labels) else str(status)
     detail = slave.last_message() if hasattr(slave, "last_message") else ""

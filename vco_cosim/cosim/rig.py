@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from vco_cosim.cosim.config import ActuatorSpec, RigConfig, SlaveSpec, looks_like_mass
+from vco_cosim.cosim.me_compiled import CompiledMESlave, compiled_available
 from vco_cosim.cosim.ports import LIBRARY_PORTS, BoundPorts, bind_ports
 from vco_cosim.cosim.presets import find_preset
 from vco_cosim.cosim.signals import DisturbanceSpec
@@ -176,6 +177,8 @@ def _open_slave(cfg: RigConfig, spec: SlaveSpec, path: Path, name: str) -> Slave
         raise ConfigError(f"{where}: {path.name} has no Model Exchange interface")
     if interface == "cs":
         return CoSimSlave(path, name, md)
+    if spec.me_solver == "compiled" and compiled_available():
+        return CompiledMESlave(path, name, md, rtol=spec.rtol, section=spec.section)
     return ModelExchangeSlave(path, name, md, rtol=spec.rtol)
 
 

@@ -1,0 +1,275 @@
+"""Model Exchange at compiled speed: an ME FMU behind the compiled integrator ``c/me_adapter.c``.
+
+:class:`CompiledMESlave` instantiates the FMU with fmpy, initialises it and runs the
+initial event iteration in Python, then hands the instance to the adapter, a C struct
+holding the FMU's function pointers and a Dormand-Prince 5(4) integrator with PI step
+control, dense output and event handling. The adapter offers functions with the FMI 2.0
+Co-Simulation signatures of the compiled master loop (``get_real``, ``set_real``,
+``set_der``, ``do_step``), so :meth:`CompiledMESlave.fmi_handles` lets
+:mod:`vco_cosim.cosim.fastpath` drive it with no Python in the loop; the slave's Python
+getters, setters and ``do_step`` call the same functions.
+
+Tolerances: ``rtol`` per state, absolute tolerance ``rtol * nominal`` (the FMU's nominals).
+An FMU the explicit method cannot integrate (stiff) stops with one line that names the
+``me_solver = "cvode"`` fallback.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import warnings
+from ctypes import POINTER, c_char_p, c_double, c_int, c_long, c_void_p
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+from vco_cosim.ckernel import load_kernel
+from vco_cosim.cosim.breadcrumb import TIME, hot_call
+from vco_cosim.cosim.slaves import Getter, Setter, _FmiSlave
+from vco_cosim.errors import FmuError, SimulationError
+
+SOURCE = Path(__file__).with_name("c") / "me_adapter.c"
+#: me_adapter.c's error codes
+ERR_FMI, ERR_STIFF, ERR_DIVERGED, ERR_TERMINATED, ERR_STEPS = 1, 2, 3, 4, 5
+
+_FMI2_FUNCTIONS = (
+    ("set_time", "fmi2SetTime"),
+    ("set_states", "fmi2SetContinuousStates"),
+    ("get_states", "fmi2GetContinuousStates"),
+    ("get_derivatives", "fmi2GetDerivatives"),
+    ("get_event_indicators", "fmi2GetEventIndicators"),
+    ("get_nominals", "fmi2GetNominalsOfContinuousStates"),
+    ("get_real", "fmi2GetReal"),
+    ("set_real", "fmi2SetReal"),
+    ("completed_integrator_step", "fmi2CompletedIntegratorStep"),
+    ("enter_event_mode", "fmi2EnterEventMode"),
+    ("new_discrete_states", "fmi2NewDiscreteStates"),
+    ("enter_continuous_time_mode", "fmi2EnterContinuousTimeMode"),
+)
+
+
+class MEFunctions(ctypes.Structure):
+    """me_adapter.c's ``me_fmi2``: the instance and its FMI 2.0 ME functions."""
+
+    _fields_ = [("component", c_void_p)] + [(field, c_void_p) for field, _ in _FMI2_FUNCTIONS]
+
+
+@cache
+def load_adapter() -> Any:
+    """The compiled adapter (built on first use); OSError without a C compiler."""
+    lib = load_kernel(SOURCE, "me_adapter")
+    lib.me_new.restype = c_void_p
+    lib.me_new.argtypes = [POINTER(MEFunctions), c_int, c_int, c_double, c_double]
+    lib.me_free.argtypes = [c_void_p]
+    lib.me_free.restype = None
+    lib.me_sync.argtypes = [c_void_p]
+    lib.me_set_time_event.argtypes = [c_void_p, c_int, c_double]
+    lib.me_set_time_event.restype = None
+    lib.me_error.restype = c_char_p
+    lib.me_error.argtypes = [c_void_p, POINTER(c_int), POINTER(c_double)]
+    lib.me_stats.argtypes = [c_void_p, POINTER(c_long)]
+    lib.me_stats.restype = None
+    lib.me_state.argtypes = [c_void_p, POINTER(c_double)]
+    lib.me_state.restype = c_double
+    return lib
+
+
+def compiled_available() -> bool:
+    """True if the adapter can be compiled and loaded here (else a warning: CVode runs)."""
+    try:
+        load_adapter()
+    except OSError as exc:
+        warnings.warn(
+            f"compiled ME integrator unavailable ({exc}); using CVode", RuntimeWarning, stacklevel=2
+        )
+        return False
+    return True
+
+
+def _address(fn: Any) -> int:
+    return ctypes.cast(fn, c_void_p).value or 0
+
+
+class CompiledMESlave(_FmiSlave):
+    """An FMI 2.0 Model-Exchange FMU integrated by the compiled adapter (``c/me_adapter.c``).
+
+    ``section`` names the configuration table in the stiffness message.
+    """
+
+    interface = "me"
+    can_interpolate_inputs = True
+    _adapter: int | None = None
+
+    def __init__(
+        self,
+        path: Path,
+        name: str,
+        model_description: Any | None = None,
+        rtol: float = 1e-9,
+        section: str | None = None,
+    ) -> None:
+        self._lib = load_adapter()
+        super().__init__(path, name, model_description)
+        self.rtol = float(rtol)
+        self.section = section or name
+        self._funcs = MEFunctions()
+
+    def _create(self) -> Any:
+        from fmpy.fmi2 import FMU2Model
+
+        me = self.md.modelExchange
+        if me is None:
+            raise FmuError(f"{self.source}: the FMU has no Model Exchange interface")
+        return FMU2Model(
+            guid=self.md.guid,
+            unzipDirectory=self._tmp,
+            modelIdentifier=me.modelIdentifier,
+            instanceName=self.instance_name,
+        )
+
+    def initialize(self, start_time: float) -> None:
+        self._enter_init(start_time)
+        next_event = self._initial_events()
+        self._fmi("fmi2EnterContinuousTimeMode", self._fmu.enterContinuousTimeMode)
+        self._start_adapter(start_time, next_event)
+
+    def _initial_events(self) -> tuple[bool, float]:
+        """The event iteration after initialization: (nextEventTimeDefined, nextEventTime)."""
+        while True:
+            flags = self._fmi("fmi2NewDiscreteStates", self._fmu.newDiscreteStates)
+            if flags[1]:
+                raise SimulationError(f"{self.source}: the FMU terminated during initialization")
+            if not flags[0]:
+                return bool(flags[4]), float(flags[5])
+
+    def _start_adapter(self, start_time: float, next_event: tuple[bool, float]) -> None:
+        dll, funcs = self._dll, self._funcs
+        funcs.component = self._comp
+        for field, fmi_name in _FMI2_FUNCTIONS:
+            setattr(funcs, field, _address(getattr(dll, fmi_name)))
+        if not self.md.modelExchange.needsCompletedIntegratorStep:
+            funcs.completed_integrator_step = None
+        nx = self.md.numberOfContinuousStates
+        nz = self.md.numberOfEventIndicators
+        lib = self._lib
+        self._free_adapter()
+        self._adapter = lib.me_new(ctypes.byref(funcs), nx, nz, self.rtol, start_time)
+        if not self._adapter:
+            raise SimulationError(f"{self.source}: out of memory for the ME integrator")
+        lib.me_set_time_event(self._adapter, int(next_event[0]), next_event[1])
+        if lib.me_sync(self._adapter) > 1:
+            raise SimulationError(self.step_failure())
+        self._bind()
+
+    def _bind(self) -> None:
+        """The adapter's functions, marked on the breadcrumb, for the Python loop."""
+        self._step, self._step_first = self._adapter_call(
+            "fmi2DoStep", self._lib.me_do_step, "do_step"
+        )
+
+    def _adapter_call(self, call: str, fn: Any, kind: str) -> tuple[Any, Any]:
+        return hot_call(self._crumb, self._code(call), fn, self._adapter or 0, kind)
+
+    def step_failure(self) -> str:
+        """The one-line message of the adapter's last failure ('' if none)."""
+        if not self._adapter:
+            return ""
+        code, t = c_int(0), c_double(0.0)
+        text = self._lib.me_error(self._adapter, ctypes.byref(code), ctypes.byref(t))
+        if code.value == 0:
+            return ""
+        if code.value == ERR_STIFF:
+            return (
+                f"{self.source} ({self.name}) is too stiff for the compiled ME integrator at "
+                f't = {t.value:.6g} s; set [{self.section}] me_solver = "cvode"'
+            )
+        detail = text.decode("utf-8", "replace")
+        fmu_detail = self.last_message() if code.value == ERR_FMI else ""
+        return f"{self.source} ({self.name}): {detail}{fmu_detail}"
+
+    def stats(self) -> dict[str, int]:
+        """Integrator counters: derivative evaluations, steps, rejected steps, events."""
+        out = (c_long * 4)()
+        if self._adapter:
+            self._lib.me_stats(self._adapter, out)
+        return dict(zip(("rhs", "steps", "rejected", "events"), out, strict=True))
+
+    def _is_input(self, vr: int) -> bool:
+        return any(
+            v.vr == vr and v.type == "Real" and v.causality == "input"
+            for v in self.variables.values()
+        )
+
+    def real_getter(self, vrs: list[int] | Any) -> Getter:
+        return self._buffered(vrs, "fmi2GetReal", self._lib.me_get_real, "get_real")
+
+    def real_setter(self, vrs: list[int] | Any) -> Setter:
+        if not all(self._is_input(vr) for vr in vrs):
+            return super().real_setter(vrs)
+        return self._buffered(vrs, "fmi2SetReal", self._lib.me_set_real, "set_real")
+
+    def slope_setter(self, vrs: list[int] | Any) -> Setter:
+        n = len(vrs)
+        vr = (ctypes.c_uint * n)(*vrs)
+        order = (c_int * n)(*([1] * n))
+        buf = (c_double * n)()
+        set_der, first = self._adapter_call(
+            "fmi2SetRealInputDerivatives", self._lib.me_set_der, "set_der"
+        )
+
+        def setter(*slopes: float) -> None:
+            buf[:] = slopes
+            if set_der(first, vr, n, order, buf) > 1:
+                raise SimulationError(self.step_failure())
+
+        return setter
+
+    def _buffered(self, vrs: Any, call: str, fn: Any, kind: str) -> Any:
+        """A getter (``kind`` get_real) or setter over the adapter's ``fn``."""
+        n = len(vrs)
+        vr = (ctypes.c_uint * n)(*vrs)
+        buf = (c_double * n)()
+        f, first = self._adapter_call(call, fn, kind)
+
+        def getter() -> Any:
+            if f(first, vr, n, buf) > 1:
+                raise SimulationError(self.step_failure())
+            return buf
+
+        def setter(*values: float) -> None:
+            buf[:] = values
+            if f(first, vr, n, buf) > 1:
+                raise SimulationError(self.step_failure())
+
+        return getter if kind == "get_real" else setter
+
+    def do_step(self, t: float, h: float) -> None:
+        self._crumb.reals[TIME] = t
+        if self._step(self._step_first, t, h, 1) > 1:
+            raise SimulationError(self.step_failure())
+
+    def fmi_handles(self) -> dict[str, int] | None:
+        if not self._adapter:
+            return None
+        lib = self._lib
+        return {
+            "component": self._adapter,
+            "get_real": _address(lib.me_get_real),
+            "set_real": _address(lib.me_set_real),
+            "set_real_input_derivatives": _address(lib.me_set_der),
+            "do_step": _address(lib.me_do_step),
+            "crumb_base": self._crumb_base,
+        }
+
+    def _free_adapter(self) -> None:
+        adapter, self._adapter = self._adapter, None
+        if adapter:
+            self._lib.me_free(adapter)
+
+    def reset(self) -> None:
+        self._free_adapter()
+        super().reset()
+
+    def close(self) -> None:
+        self._free_adapter()
+        super().close()
