@@ -69,6 +69,8 @@ def load_adapter() -> Any:
     lib.me_error.argtypes = [c_void_p, POINTER(c_int), POINTER(c_double)]
     lib.me_stats.argtypes = [c_void_p, POINTER(c_long)]
     lib.me_stats.restype = None
+    lib.me_last_event.argtypes = [c_void_p]
+    lib.me_last_event.restype = c_double
     lib.me_state.argtypes = [c_void_p, POINTER(c_double)]
     lib.me_state.restype = c_double
     return lib
@@ -193,6 +195,10 @@ class CompiledMESlave(_FmiSlave):
         if self._adapter:
             self._lib.me_stats(self._adapter, out)
         return dict(zip(("rhs", "steps", "rejected", "events"), out, strict=True))
+
+    def last_event_time(self) -> float:
+        """Time [s] of the last event the integrator handled (NaN before any)."""
+        return self._lib.me_last_event(self._adapter) if self._adapter else float("nan")
 
     def _is_input(self, vr: int) -> bool:
         return any(

@@ -74,6 +74,7 @@ typedef struct {
     double time_event;
     int small_steps, stiff_count, non_stiff;
     long n_rhs, n_steps, n_rejected, n_events;
+    double last_event; /* time of the last event iteration */
     int error_code;
     double error_time;
     char message[256];
@@ -221,6 +222,7 @@ static int event_iteration(me_adapter *me, double tau)
     fmi2_event_info info;
     int st;
     me->n_events++;
+    me->last_event = tau;
     CHECK(me->f.enter_event_mode(me->f.component), "fmi2EnterEventMode", tau);
     do {
         memset(&info, 0, sizeof info);
@@ -562,6 +564,12 @@ void me_stats(const me_adapter *me, long *out)
     out[1] = me->n_steps;
     out[2] = me->n_rejected;
     out[3] = me->n_events;
+}
+
+/* time of the last event iteration (NaN before any) */
+double me_last_event(const me_adapter *me)
+{
+    return me->n_events ? me->last_event : NAN;
 }
 
 /* the current state vector (nx values) and the step size proposal */
