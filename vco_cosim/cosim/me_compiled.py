@@ -279,3 +279,19 @@ class CompiledMESlave(_FmiSlave):
     def close(self) -> None:
         self._free_adapter()
         super().close()
+
+
+def bench_variants(duration: float = 1.0) -> list[tuple[str, Any]]:
+    """``vco-cosim bench`` variants: the bench rig (RCO + proof-mass, LQR, 20 kHz) with the
+    structure as Model Exchange, integrated by this module (``me-compiled``) or by CVode
+    (``me-cvode``, the Python loop: ~100x slower, so keep its duration short)."""
+    from vco_cosim.commands.bench import bench_config
+
+    out = []
+    for name, solver in (("me-compiled", "compiled"), ("me-cvode", "cvode")):
+        cfg = bench_config(duration)
+        assert cfg.structure is not None
+        cfg.structure.interface = "me"
+        cfg.structure.me_solver = solver
+        out.append((name, cfg))
+    return out
