@@ -105,6 +105,10 @@ class Slave(ABC):
         """Component and FMI 2.0 CS function addresses for the compiled loop, if any."""
         return None
 
+    def fmi_binary(self) -> tuple[ctypes.CDLL, int] | None:
+        """(loaded FMU library, instance address) of an FMI slave; None for a fake."""
+        return None
+
     def __enter__(self) -> Slave:
         return self
 
@@ -242,6 +246,11 @@ class _FmiSlave(Slave):
     def _hot(self, call: str, fn: Any, kind: str) -> tuple[Callable[..., int], Any]:
         """(function, first argument) of a marked per-step FMI call (see hot_call)."""
         return breadcrumb.hot_call(self._crumb, self._code(call), fn, self._comp, kind)
+
+    def fmi_binary(self) -> tuple[ctypes.CDLL, int]:
+        """(fmpy's loaded library, the instance/component address): any FMI function of
+        the FMU can be resolved from the library by name and called on the instance."""
+        return self._dll, int(self._comp or 0)
 
     def last_message(self) -> str:
         """': <the FMU's last error message>' or ''."""
