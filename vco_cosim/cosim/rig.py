@@ -174,9 +174,20 @@ def _open_slave(cfg: RigConfig, spec: SlaveSpec, path: Path, name: str) -> Slave
         raise ConfigError(f'{where}: {path.name} has no Co-Simulation interface (use "me")')
     if interface == "me" and md.modelExchange is None:
         raise ConfigError(f"{where}: {path.name} has no Model Exchange interface")
+    return open_slave(path, name, md, interface, spec.rtol)
+
+
+def open_slave(path: Path, name: str, md: Any, interface: str, rtol: float) -> Slave:
+    """The slave class for ``md``'s FMI version and ``interface`` ("cs" or "me")."""
+    if md.fmiVersion.startswith("3."):
+        from vco_cosim.cosim.slaves_fmi3 import Fmi3CoSimSlave, Fmi3ModelExchangeSlave
+
+        if interface == "cs":
+            return Fmi3CoSimSlave(path, name, md)
+        return Fmi3ModelExchangeSlave(path, name, md, rtol=rtol)
     if interface == "cs":
         return CoSimSlave(path, name, md)
-    return ModelExchangeSlave(path, name, md, rtol=spec.rtol)
+    return ModelExchangeSlave(path, name, md, rtol=rtol)
 
 
 def _check_parameters(cfg: RigConfig, section: str, slave: Slave, params: dict) -> None:

@@ -54,6 +54,8 @@ class Variable:
     type: str
     unit: str | None = None
     start: str | None = None
+    #: resolved dimensions of an FMI 3.0 array, () for a scalar ((-1,) if unresolvable)
+    shape: tuple[int, ...] = ()
 
 
 class Slave(ABC):
@@ -137,7 +139,7 @@ def variables_of(model_description: Any) -> dict[str, Variable]:
 
 def read_description(path: Path) -> Any:
     """fmpy's model description of ``path``, after the project's FMU checks (zip,
-    modelDescription.xml, FMI 2.0, a binary for this platform); errors name the file."""
+    modelDescription.xml, FMI 2.0 or 3.0, a binary for this platform); errors name the file."""
     from vco_cosim.fmu.inspect import open_fmu_description
 
     return open_fmu_description(path)

@@ -1,8 +1,8 @@
 """Open any FMU (ours or a vendor's) and describe it well enough to write a port map.
 
 `open_fmu_description` is the one gate every FMU passes before the project uses it: it
-checks that the file is a zip, holds a modelDescription.xml, is FMI 2.0 and carries a
-binary for this platform, and raises :class:`FmuError` naming the file and the problem.
+checks that the file is a zip, holds a modelDescription.xml, is FMI 2.0 or 3.0 and carries
+a binary for this platform, and raises :class:`FmuError` naming the file and the problem.
 """
 
 from __future__ import annotations
@@ -30,6 +30,13 @@ def platform_folder() -> str:
     return f"{system}{bits}"
 
 
+def platform_folder3() -> str:
+    """The FMI 3.0 binaries folder for this machine (``x86_64-linux`` here)."""
+    from fmpy import platform_tuple
+
+    return platform_tuple
+
+
 def _fmi_version(path: Path, archive: zipfile.ZipFile) -> str:
     import xml.etree.ElementTree as ET
 
@@ -53,10 +60,10 @@ def _check_archive(path: Path) -> None:
         if "modelDescription.xml" not in names:
             raise FmuError(f"{path}: not an FMU (no modelDescription.xml in the archive)")
         version = _fmi_version(path, archive)
-        if version != "2.0":
+        if version != "2.0" and not version.startswith("3."):
             label = f"FMI {version}" if version else "an unknown FMI version"
-            raise FmuError(f"{path}: {label} FMU; vco-cosim supports FMI 2.0 only")
-        folder = platform_folder()
+            raise FmuError(f"{path}: {label} FMU; vco-cosim supports FMI 2.0 and 3.0")
+        folder = platform_folder() if version == "2.0" else platform_folder3()
         if not any(n.startswith(f"binaries/{folder}/") and not n.endswith("/") for n in names):
             has_sources = any(n.startswith("sources/") for n in names)
             hint = " (it has sources/: rebuild with `python -m fmpy.cli compile`)" * has_sources
