@@ -335,12 +335,15 @@ class _Parser:
                 raise self.err(f"{section}.ports", key, f"must be a variable name, got {value!r}")
         return dict(t)
 
-    def parameters(self, section: str, t: Any) -> dict[str, float]:
+    def parameters(self, section: str, t: Any) -> dict[str, Any]:
         where = f"{section}.parameters"
         if not isinstance(t, dict):
             raise ConfigError(f"{self.source}: [{where}] must be a table")
-        out = {}
+        out: dict[str, Any] = {}
         for key, value in t.items():
+            if isinstance(value, list):
+                out[key] = self.array_parameter(where, key, value)
+                continue
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise self.err(where, key, f"must be a number, got {plain(value)}")
             if not math.isfinite(value):
@@ -348,6 +351,23 @@ class _Parser:
             if looks_like_mass(key) and value <= 0:
                 raise self.err(where, key, f"a mass must be > 0, got {plain(value)}")
             out[key] = float(value)
+        return out
+
+    def array_parameter(self, where: str, key: str, value: list) -> list:
+        """An array parameter (flat row-major or nested lists) of finite numbers, as
+        floats; the FMU's dimensions are checked when the rig is built."""
+        if not value:
+            raise self.err(where, key, "an array parameter must not be empty")
+        out = []
+        for item in value:
+            if isinstance(item, list):
+                out.append(self.array_parameter(where, key, item))
+            elif isinstance(item, bool) or not isinstance(item, int | float):
+                raise self.err(where, key, f"array entries must be numbers, got {plain(item)}")
+            elif not math.isfinite(item):
+                raise self.err(where, key, f"array entries must be finite, got {plain(item)}")
+            else:
+                out.append(float(item))
         return out
 
     def actuator_extra(self, section: str, t: dict[str, Any], spec: ActuatorSpec) -> None:

@@ -12,6 +12,9 @@ Integer/Boolean/String/Enumeration one, is refused before anything runs.
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import re
 from dataclasses import dataclass
 
 from vco_cosim.cosim.slaves import Variable
@@ -146,7 +149,12 @@ def _check_variable(
         raise ConfigError(f"{where} {key}: must be a variable name (string), got {name!r}")
     var = variables.get(name)
     if var is None:
-        raise ConfigError(f"{where} {key}: variable '{name}' not found in {fmu_name}")
+        var = array_element(name, variables, f"{where} {key}", fmu_name)
+    if var.shape:
+        raise ConfigError(
+            f"{where} {key}: variable '{name}' of {fmu_name} is an array "
+            f"[{', '.join(map(str, var.shape))}]; map one element, e.g. '{name}[1]'"
+        )
     problem = port_problem(var, direction)
     if problem:
         signal = PORT_SIGNALS.get(key, "port")
@@ -158,13 +166,40 @@ def _check_variable(
     return var
 
 
+_ELEMENT = re.compile(r"^(?P<base>.+)\[(?P<index>\s*\d+\s*(?:,\s*\d+\s*)*)\]$")
+
+
+def array_element(name: str, variables: dict[str, Variable], where: str, fmu_name: str) -> Variable:
+    """The element ``name`` = ``base[i, j, ...]`` (1-based) of an FMI 3.0 array variable,
+    with the virtual value reference of :func:`~vco_cosim.cosim.slaves_fmi3.element_vr`."""
+    from vco_cosim.cosim.slaves_fmi3 import element_vr
+
+    match = _ELEMENT.match(name)
+    base = variables.get(match["base"]) if match else None
+    if match is None or base is None or not base.shape:
+        raise ConfigError(f"{where}: variable '{name}' not found in {fmu_name}")
+    index = [int(i) for i in match["index"].split(",")]
+    shape = base.shape
+    dims = f"[{', '.join(map(str, shape))}]"
+    if len(index) != len(shape) or any(not 1 <= i <= n for i, n in zip(index, shape, strict=False)):
+        raise ConfigError(
+            f"{where}: '{name}' is outside the array '{base.name}' {dims} of {fmu_name} "
+            f"(indices are 1-based)"
+        )
+    flat = 0
+    for i, n in zip(index, shape, strict=True):
+        flat = flat * n + (i - 1)
+    assert flat < math.prod(shape)
+    return dataclasses.replace(base, name=name, vr=element_vr(base.vr, flat), shape=())
+
+
 def port_problem(var: Variable, direction: str) -> str:
     """What keeps ``var`` from being a port of ``direction`` ("in"/"out"), or ""."""
     expected = "input" if direction == "in" else "output"
-    if var.causality != expected:
-        return f"has causality '{var.causality}'"
     if var.type not in REAL_TYPES:
         return f"is {var.type}, not Real"
+    if var.causality != expected:
+        return f"has causality '{var.causality}'"
     if var.variability != "continuous":
         return f"has variability '{var.variability}' (it changes only at events)"
     return ""

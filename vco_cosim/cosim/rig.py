@@ -9,12 +9,14 @@ reference for the coupled co-simulation. :func:`build_rig` makes either from a
 
 from __future__ import annotations
 
+import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from vco_cosim.cosim.config import ActuatorSpec, RigConfig, SlaveSpec, looks_like_mass
-from vco_cosim.cosim.ports import LIBRARY_PORTS, BoundPorts, bind_ports
+from vco_cosim.cosim.ports import LIBRARY_PORTS, REAL_TYPES, BoundPorts, bind_ports
 from vco_cosim.cosim.presets import find_preset
 from vco_cosim.cosim.signals import DisturbanceSpec
 from vco_cosim.cosim.slaves import CoSimSlave, ModelExchangeSlave, Slave, read_description
@@ -164,12 +166,42 @@ def _resolve(cfg: RigConfig, spec: SlaveSpec) -> _Resolved:
     return _Resolved(spec.fmu, role, ports, dict(spec.parameters), {})
 
 
+#: a CS FMU whose internal step exceeds this many communication steps is flagged
+COARSE_STEP_RATIO = 10.0
+
+
+def coarse_internal_step(md: Any, step: float) -> float:
+    """The CS FMU's internal step (FMI 3 fixedInternalStepSize, else the
+    DefaultExperiment stepSize) if it is > COARSE_STEP_RATIO * ``step``, else 0."""
+    cs = md.coSimulation
+    if cs is None:
+        return 0.0
+    internal = getattr(cs, "fixedInternalStepSize", None)
+    if internal is None and md.defaultExperiment is not None:
+        internal = md.defaultExperiment.stepSize
+    try:
+        value = float(internal)
+    except (TypeError, ValueError):
+        return 0.0
+    return value if value > COARSE_STEP_RATIO * step else 0.0
+
+
 def _open_slave(cfg: RigConfig, spec: SlaveSpec, path: Path, name: str) -> Slave:
     md = read_description(path)
     interface = spec.interface
     where = f"{cfg.source}: [{spec.section}] interface"
+    coarse = coarse_internal_step(md, cfg.step)
     if interface == "auto":
         interface = "cs" if md.coSimulation is not None else "me"
+        if coarse and md.modelExchange is not None:
+            interface = "me"
+    if interface == "cs" and coarse:
+        warnings.warn(
+            f"{where}: {path.name} steps internally by {plain(coarse)} s, coarser than "
+            f"the communication step {plain(cfg.step)} s; results may be inaccurate",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     if interface == "cs" and md.coSimulation is None:
         raise ConfigError(f'{where}: {path.name} has no Co-Simulation interface (use "me")')
     if interface == "me" and md.modelExchange is None:
@@ -196,15 +228,49 @@ def _check_parameters(cfg: RigConfig, section: str, slave: Slave, params: dict) 
         var = slave.variables.get(name)
         if var is None:
             raise ConfigError(f"{where} {name}: parameter '{name}' not found in {slave.source}")
-        if var.causality != "parameter" or var.variability not in ("fixed", "tunable"):
+        if var.type not in REAL_TYPES:
+            raise ConfigError(f"{where} {name}: '{name}' is {var.type}, not Real/Float64")
+        settable = var.causality == "parameter" and var.variability in ("fixed", "tunable")
+        version = getattr(getattr(slave, "md", None), "fmiVersion", "")
+        initial_input = var.causality == "input" and version.startswith("3.")
+        if not (settable or initial_input):
             raise ConfigError(
                 f"{where} {name}: '{name}' is {var.causality}/{var.variability} in "
                 f"{slave.source}, not a settable parameter"
             )
-        if var.type != "Real":
-            raise ConfigError(f"{where} {name}: '{name}' is {var.type}, not Real")
+        problem = shape_problem(value, var.shape)
+        if problem:
+            raise ConfigError(f"{where} {name}: {problem}")
+        if var.shape:
+            continue
         if looks_like_mass(name, var.unit) and value <= 0:
             raise ConfigError(f"{where} {name}: a mass must be > 0, got {plain(value)}")
+
+
+def shape_problem(value: Any, shape: tuple[int, ...]) -> str:
+    """Why ``value`` (a number, or a flat/nested list) cannot set a variable of ``shape``."""
+    expected = f"[{', '.join(map(str, shape))}]"
+    if not isinstance(value, list):
+        return f"is an array {expected}; give a list of {math.prod(shape)} numbers" if shape else ""
+    if not shape:
+        return "is a scalar; give one number, not a list"
+    if -1 in shape:
+        return "its dimensions are not known"
+    got = _nested_shape(value)
+    if got == (math.prod(shape),) or got == shape:
+        return ""
+    given = "ragged" if got is None else f"[{', '.join(map(str, got))}]"
+    return f"expected shape {expected} (or {math.prod(shape)} numbers row-major), got {given}"
+
+
+def _nested_shape(value: Any) -> tuple[int, ...] | None:
+    """Shape of a rectangular nested list of numbers, None if ragged."""
+    if not isinstance(value, list):
+        return ()
+    inner = {_nested_shape(item) for item in value}
+    if len(inner) > 1 or None in inner:
+        return None
+    return (len(value), *(inner.pop() if inner else ()))
 
 
 def _start_value(slave: Slave, name: str, where: str) -> float:

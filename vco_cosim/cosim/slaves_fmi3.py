@@ -121,18 +121,22 @@ def start_values(var: Variable) -> list[float]:
 class _Arrays:
     """Float64 buffers of whole variables, grouped for one fmi3Get/SetFloat64 call."""
 
-    def __init__(self, variables: dict[int, Variable]) -> None:
+    def __init__(
+        self, variables: dict[int, Variable], initial: dict[int, list[float]] | None = None
+    ) -> None:
         self.vrs: list[int] = []
         self.offsets: dict[int, int] = {}
         self.values: list[float] = []
         self._variables = variables
+        self._initial = initial or {}
 
     def add(self, vr: int) -> int:
         """Offset of ``vr``'s first element in :attr:`values` (added on first use)."""
         if vr not in self.offsets:
             self.offsets[vr] = len(self.values)
             self.vrs.append(vr)
-            self.values.extend(start_values(self._variables[vr]))
+            initial = self._initial.get(vr)
+            self.values.extend(initial or start_values(self._variables[vr]))
         return self.offsets[vr]
 
     def slots(self, codes: Sequence[int]) -> list[int]:
@@ -237,7 +241,9 @@ class _Fmi3Slave(Slave):
     # --- parameters and initialization ----------------------------------------------------
 
     def set_parameters(self, values: dict[str, Any]) -> None:
-        """Float64 scalars or arrays (flat row-major or nested lists) by name."""
+        """Float64 scalars or arrays (flat row-major or nested lists) by name; an input
+        given here starts from that value (FMI allows setting inputs before
+        initialization) until the master sets it."""
         if self._initialized:
             raise SimulationError(
                 f"{self.source}: parameters can only be set before initialization"
@@ -268,6 +274,7 @@ class _Fmi3Slave(Slave):
             self._call("fmi3Reset")
         self._initialized = False
         self._pending = {}
+        self.__dict__.pop("_inputs_arrays", None)
 
     # --- value access -----------------------------------------------------------------------
 
@@ -309,7 +316,9 @@ class _Fmi3Slave(Slave):
 
     def _input_arrays(self, vrs: Sequence[int]) -> Any:
         """Buffers of the whole arrays ``vrs`` belong to, shared by every setter."""
-        arrays = self.__dict__.setdefault("_inputs_arrays", _SharedArrays(self._by_vr))
+        arrays = self.__dict__.setdefault(
+            "_inputs_arrays", _SharedArrays(self._by_vr, self._pending)
+        )
         arrays.slots(vrs)
         return arrays
 
@@ -339,8 +348,8 @@ class _Fmi3Slave(Slave):
 class _SharedArrays(_Arrays):
     """Input arrays with one persistent C buffer (kept as the master last set them)."""
 
-    def __init__(self, variables: dict[int, Variable]) -> None:
-        super().__init__(variables)
+    def __init__(self, variables: dict[int, Variable], initial: dict[int, list[float]]) -> None:
+        super().__init__(variables, initial)
         self.vr: Any = None
         self.buf: Any = None
 
