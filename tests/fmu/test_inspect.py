@@ -56,7 +56,7 @@ EXPECTED = {
     "not a zip": "not a zip",
     "no modelDescription": "no modelDescription.xml",
     "FMI 1.0": "FMI 1.0",
-    "FMI 3.0": "FMI 3.0",
+    "FMI 3.0": "no binary for x86_64-linux",
     "no linux64": "no binary for linux64",
     "missing": "no such file",
 }

@@ -92,13 +92,22 @@ class VariableInfo:
     start: str | None
     unit: str | None
     description: str | None
+    #: FMI 3.0 array dimensions: sizes, or a structural parameter's name if unknown
+    dimensions: list[int | str] | None = None
+    #: start value as a number (bool for Boolean, list for an array) where it parses
+    start_value: Any = None
 
 
 def variables(md: ModelDescription) -> list[VariableInfo]:
     """All model variables in modelDescription order."""
+    from vco_cosim.cosim.slaves_fmi3 import dimension_labels
+
+    by_vr = {int(v.valueReference): v for v in md.modelVariables}
     out = []
     for v in md.modelVariables:
         unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+        dims = dimension_labels(v, by_vr) if getattr(v, "dimensions", None) else None
+        dimensions = [int(d) if d.isdigit() else d for d in dims] if dims else None
         out.append(
             VariableInfo(
                 name=v.name,
@@ -109,9 +118,62 @@ def variables(md: ModelDescription) -> list[VariableInfo]:
                 start=None if v.start is None else str(v.start),
                 unit=unit,
                 description=v.description,
+                dimensions=dimensions,
+                start_value=typed_start(v.type, v.start, dimensions),
             )
         )
     return out
+
+
+def typed_start(type_: str, start: Any, dimensions: list[int | str] | None) -> Any:
+    """The start value as JSON wants it: numbers as numbers, an array as (nested) lists."""
+    if start is None:
+        return None
+    words = str(start).split()
+    if type_ in ("String", "Binary") or not words:
+        return str(start)
+    try:
+        if type_ == "Boolean":
+            values: list[Any] = [w in ("true", "1") for w in words]
+        elif type_.startswith(("Float", "Real")):
+            values = [float(w) for w in words]
+        else:
+            values = [int(w) for w in words]
+    except ValueError:
+        return str(start)
+    if not dimensions:
+        return values[0] if len(values) == 1 else values
+    return _nest(values, dimensions)
+
+
+def _nest(values: list[Any], dimensions: list[int | str]) -> list[Any]:
+    sizes = [d for d in dimensions if isinstance(d, int)]
+    if len(sizes) != len(dimensions) or len(values) != _product(sizes) or len(sizes) < 2:
+        return values
+    inner = _product(sizes[1:])
+    return [_nest(values[i : i + inner], sizes[1:]) for i in range(0, len(values), inner)]
+
+
+def _product(sizes: list[int]) -> int:
+    out = 1
+    for n in sizes:
+        out *= n
+    return out
+
+
+def number_of_states(md: ModelDescription) -> int:
+    """Continuous states: derivatives, FMI 3.0 arrays counted by their size."""
+    from vco_cosim.cosim.slaves_fmi3 import shape_of
+
+    by_vr = {int(v.valueReference): v for v in md.modelVariables}
+    total = 0
+    for d in md.derivatives:
+        try:
+            shape = shape_of(d.variable, by_vr) if getattr(d.variable, "dimensions", None) else ()
+        except FmuError:
+            shape = ()
+        total += _product(list(shape))
+    return total
 
 
 def fmi_types(md: ModelDescription) -> list[str]:
@@ -126,6 +188,11 @@ def fmi_types(md: ModelDescription) -> list[str]:
 def describe(path: str | Path) -> dict[str, Any]:
     """A JSON-friendly description: identity, FMI types, default experiment, variables."""
     md = open_fmu_description(path)
+    if md.coSimulation is None and md.modelExchange is None:
+        raise FmuError(
+            f"{path}: no Co-Simulation or Model Exchange interface (Scheduled Execution "
+            "only); vco-cosim cannot run it as a structure"
+        )
     experiment = md.defaultExperiment
     cs = md.coSimulation
     return {
@@ -135,8 +202,9 @@ def describe(path: str | Path) -> dict[str, Any]:
         "generation_tool": md.generationTool,
         "description": md.description,
         "fmi_types": fmi_types(md),
+        "fixed_internal_step": getattr(cs, "fixedInternalStepSize", None) if cs else None,
         "can_interpolate_inputs": bool(cs.canInterpolateInputs) if cs else False,
-        "number_of_states": len(md.derivatives),
+        "number_of_states": number_of_states(md),
         "default_experiment": None
         if experiment is None
         else {
@@ -176,12 +244,14 @@ def format_description(info: dict[str, Any]) -> str:
         rows = by_causality[causality]
         lines.append("")
         lines.append(f"{causality} ({len(rows)})")
-        width = max(len(r["name"]) for r in rows)
+        width = max(len(r["name"]) + 2 + 4 * len(r.get("dimensions") or ()) for r in rows)
         for r in rows:
             unit = f"[{r['unit']}]" if r["unit"] else ""
             start = f"start={r['start']}" if r["start"] is not None else ""
+            dims = r.get("dimensions")
+            name = f"{r['name']}[{', '.join(map(str, dims))}]" if dims else r["name"]
             lines.append(
-                f"  {r['name']:<{width}}  vr={r['value_reference']:<5} {r['type']:<8}"
+                f"  {name:<{width}}  vr={r['value_reference']:<5} {r['type']:<8}"
                 f" {r['variability']:<10} {unit:<8} {start:<16} {r['description'] or ''}".rstrip()
             )
     return "\n".join(lines)
