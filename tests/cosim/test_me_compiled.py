@@ -18,7 +18,8 @@ from vco_cosim.cosim.runner import design_from_config
 from vco_cosim.cosim.slaves import ModelExchangeSlave
 from vco_cosim.errors import ConfigError, SimulationError
 
-REFERENCE = Path(__file__).resolve().parent / "data" / "reference"
+DATA = Path(__file__).resolve().parent / "data"
+REFERENCE = DATA / "reference_fmus2"
 BALL = REFERENCE / "BouncingBall.fmu"
 RTOL = 1e-9
 #: BouncingBall's defaults: h0 = 1 m, g = 9.81 m/s^2, e = 0.7, at rest below v_min = 0.1 m/s

@@ -54,6 +54,8 @@ class Variable:
     type: str
     unit: str | None = None
     start: str | None = None
+    #: resolved dimensions of an FMI 3.0 array, () for a scalar ((-1,) if unresolvable)
+    shape: tuple[int, ...] = ()
 
 
 class Slave(ABC):
@@ -105,6 +107,10 @@ class Slave(ABC):
         """Component and FMI 2.0 CS function addresses for the compiled loop, if any."""
         return None
 
+    def fmi_binary(self) -> tuple[ctypes.CDLL, int] | None:
+        """(loaded FMU library, instance address) of an FMI slave; None for a fake."""
+        return None
+
     def __enter__(self) -> Slave:
         return self
 
@@ -133,7 +139,7 @@ def variables_of(model_description: Any) -> dict[str, Variable]:
 
 def read_description(path: Path) -> Any:
     """fmpy's model description of ``path``, after the project's FMU checks (zip,
-    modelDescription.xml, FMI 2.0, a binary for this platform); errors name the file."""
+    modelDescription.xml, FMI 2.0 or 3.0, a binary for this platform); errors name the file."""
     from vco_cosim.fmu.inspect import open_fmu_description
 
     return open_fmu_description(path)
@@ -242,6 +248,11 @@ class _FmiSlave(Slave):
     def _hot(self, call: str, fn: Any, kind: str) -> tuple[Callable[..., int], Any]:
         """(function, first argument) of a marked per-step FMI call (see hot_call)."""
         return breadcrumb.hot_call(self._crumb, self._code(call), fn, self._comp, kind)
+
+    def fmi_binary(self) -> tuple[ctypes.CDLL, int]:
+        """(fmpy's loaded library, the instance/component address): any FMI function of
+        the FMU can be resolved from the library by name and called on the instance."""
+        return self._dll, int(self._comp or 0)
 
     def last_message(self) -> str:
         """': <the FMU's last error message>' or ''."""
