@@ -49,9 +49,28 @@ _FMI2_FUNCTIONS = (
 
 
 class MEFunctions(ctypes.Structure):
-    """me_adapter.c's ``me_fmi2``: the instance and its FMI 2.0 ME functions."""
+    """me_adapter.c's ``me_fmi2``: the instance, its ME functions, the FMI version."""
 
-    _fields_ = [("component", c_void_p)] + [(field, c_void_p) for field, _ in _FMI2_FUNCTIONS]
+    _fields_ = (
+        [("component", c_void_p)]
+        + [(field, c_void_p) for field, _ in _FMI2_FUNCTIONS]
+        + [("fmi_version", c_int)]
+    )
+
+
+class CS3Adapter(ctypes.Structure):
+    """me_adapter.c's ``cs3_adapter``: an FMI 3.0 CS instance behind FMI 2.0 CS signatures."""
+
+    _fields_ = [
+        ("component", c_void_p),
+        ("get_float64", c_void_p),
+        ("set_float64", c_void_p),
+        ("do_step", c_void_p),
+        ("slopes_requested", c_int),
+        ("error_code", c_int),
+        ("error_time", c_double),
+        ("message", ctypes.c_char * 256),
+    ]
 
 
 @cache
@@ -92,69 +111,111 @@ def _address(fn: Any) -> int:
     return ctypes.cast(fn, c_void_p).value or 0
 
 
-class CompiledMESlave(_FmiSlave):
-    """An FMI 2.0 Model-Exchange FMU integrated by the compiled adapter (``c/me_adapter.c``).
+#: breadcrumb names of the adapter's four functions, per FMI version
+_CALL_NAMES = {
+    2: ("fmi2GetReal", "fmi2SetReal", "fmi2SetRealInputDerivatives", "fmi2DoStep"),
+    3: ("fmi3GetFloat64", "fmi3SetFloat64", "fmi3SetFloat64", "fmi3DoStep"),
+}
 
-    ``section`` names the configuration table in the stiffness message.
+
+class _Adapted:
+    """What a slave behind an adapter shares: the adapter's four functions for both loops.
+
+    Subclasses set ``_lib``, ``_prefix`` ("me" or "cs3"), ``_fmi_version`` and
+    ``_adapter`` (the C struct's address), and define :meth:`step_failure`.
     """
 
-    interface = "me"
-    can_interpolate_inputs = True
     _adapter: int | None = None
+    _prefix = "me"
+    _fmi_version = 2
+    _lib: Any
+    _crumb: Any
+    source: str
+    name: str
 
-    def __init__(
-        self,
-        path: Path,
-        name: str,
-        model_description: Any | None = None,
-        rtol: float = 1e-9,
-        section: str | None = None,
-    ) -> None:
-        self._lib = load_adapter()
-        super().__init__(path, name, model_description)
-        self.rtol = float(rtol)
-        self.section = section or name
-        self._funcs = MEFunctions()
+    _code: Any  # the FMI slave class's breadcrumb code of a call
+    step_failure: Any  # the one-line message of the last failure
 
-    def _create(self) -> Any:
-        from fmpy.fmi2 import FMU2Model
+    def _fn(self, what: str) -> Any:
+        return getattr(self._lib, f"{self._prefix}_{what}")
 
-        me = self.md.modelExchange
-        if me is None:
-            raise FmuError(f"{self.source}: the FMU has no Model Exchange interface")
-        return FMU2Model(
-            guid=self.md.guid,
-            unzipDirectory=self._tmp,
-            modelIdentifier=me.modelIdentifier,
-            instanceName=self.instance_name,
-        )
+    def _adapter_call(self, index: int, what: str, kind: str) -> tuple[Any, Any]:
+        code = self._code(_CALL_NAMES[self._fmi_version][index])
+        return hot_call(self._crumb, code, self._fn(what), self._adapter or 0, kind)
 
-    def initialize(self, start_time: float) -> None:
-        self._enter_init(start_time)
-        next_event = self._initial_events()
-        self._fmi("fmi2EnterContinuousTimeMode", self._fmu.enterContinuousTimeMode)
-        self._start_adapter(start_time, next_event)
+    def _checked(self, vrs: Any, index: int, what: str, kind: str) -> Any:
+        """A getter (``kind`` get_real) or setter over the adapter's function ``what``."""
+        n = len(vrs)
+        vr = (ctypes.c_uint * n)(*vrs)
+        buf = (c_double * n)()
+        order = (c_int * n)(*([1] * n))
+        f, first = self._adapter_call(index, what, kind)
+        failure = self.step_failure
 
-    def _initial_events(self) -> tuple[bool, float]:
-        """The event iteration after initialization: (nextEventTimeDefined, nextEventTime)."""
-        while True:
-            flags = self._fmi("fmi2NewDiscreteStates", self._fmu.newDiscreteStates)
-            if flags[1]:
-                raise SimulationError(f"{self.source}: the FMU terminated during initialization")
-            if not flags[0]:
-                return bool(flags[4]), float(flags[5])
+        def getter() -> Any:
+            if f(first, vr, n, buf) > 1:
+                raise SimulationError(failure())
+            return buf
+
+        def setter(*values: float) -> None:
+            buf[:] = values
+            status = f(first, vr, n, order, buf) if kind == "set_der" else f(first, vr, n, buf)
+            if status > 1:
+                raise SimulationError(failure())
+
+        return getter if kind == "get_real" else setter
+
+    def _adapted_getter(self, vrs: Any) -> Getter:
+        return self._checked(vrs, 0, "get_real", "get_real")
+
+    def _adapted_setter(self, vrs: Any) -> Setter:
+        return self._checked(vrs, 1, "set_real", "set_real")
+
+    def _adapted_slopes(self, vrs: Any) -> Setter:
+        return self._checked(vrs, 2, "set_der", "set_der")
+
+    def _adapted_step(self, t: float, h: float) -> None:
+        self._crumb.reals[TIME] = t
+        if self._step(self._step_first, t, h, 1) > 1:
+            raise SimulationError(self.step_failure())
+
+    def _bind(self) -> None:
+        self._step, self._step_first = self._adapter_call(3, "do_step", "do_step")
+
+    def fmi_handles(self) -> dict[str, int] | None:
+        """The adapter as an FMI 2.0 CS slave for the compiled loop."""
+        if not self._adapter:
+            return None
+        return {
+            "component": self._adapter,
+            "get_real": _address(self._fn("get_real")),
+            "set_real": _address(self._fn("set_real")),
+            "set_real_input_derivatives": _address(self._fn("set_der")),
+            "do_step": _address(self._fn("do_step")),
+            "crumb_base": self._crumb_base,  # type: ignore[attr-defined]
+        }
+
+
+class _AdaptedME(_Adapted):
+    """The ME integrator part, for FMI 2.0 and 3.0 ME slaves."""
+
+    rtol: float
+    section: str
+    md: Any
+    variables: dict[str, Any]
+
+    last_message: Any  # the FMI slave class's ': <FMU message>'
+    _me_functions: Any  # the instance and its ME functions as MEFunctions
 
     def _start_adapter(self, start_time: float, next_event: tuple[bool, float]) -> None:
-        dll, funcs = self._dll, self._funcs
-        funcs.component = self._comp
-        for field, fmi_name in _FMI2_FUNCTIONS:
-            setattr(funcs, field, _address(getattr(dll, fmi_name)))
+        """Hand the initialised instance (continuous-time mode) to a new adapter."""
+        self._funcs = funcs = self._me_functions()
+        funcs.fmi_version = self._fmi_version
         if not self.md.modelExchange.needsCompletedIntegratorStep:
             funcs.completed_integrator_step = None
-        nx = self.md.numberOfContinuousStates
-        nz = self.md.numberOfEventIndicators
         lib = self._lib
         self._free_adapter()
+        nx, nz = self._sizes()
         self._adapter = lib.me_new(ctypes.byref(funcs), nx, nz, self.rtol, start_time)
         if not self._adapter:
             raise SimulationError(f"{self.source}: out of memory for the ME integrator")
@@ -163,14 +224,8 @@ class CompiledMESlave(_FmiSlave):
             raise SimulationError(self.step_failure())
         self._bind()
 
-    def _bind(self) -> None:
-        """The adapter's functions, marked on the breadcrumb, for the Python loop."""
-        self._step, self._step_first = self._adapter_call(
-            "fmi2DoStep", self._lib.me_do_step, "do_step"
-        )
-
-    def _adapter_call(self, call: str, fn: Any, kind: str) -> tuple[Any, Any]:
-        return hot_call(self._crumb, self._code(call), fn, self._adapter or 0, kind)
+    def _sizes(self) -> tuple[int, int]:
+        return self.md.numberOfContinuousStates, self.md.numberOfEventIndicators
 
     def step_failure(self) -> str:
         """The one-line message of the adapter's last failure ('' if none)."""
@@ -200,77 +255,86 @@ class CompiledMESlave(_FmiSlave):
         """Time [s] of the last event the integrator handled (NaN before any)."""
         return self._lib.me_last_event(self._adapter) if self._adapter else float("nan")
 
-    def _is_input(self, vr: int) -> bool:
-        return any(
-            v.vr == vr and v.type == "Real" and v.causality == "input"
-            for v in self.variables.values()
-        )
-
-    def real_getter(self, vrs: list[int] | Any) -> Getter:
-        return self._buffered(vrs, "fmi2GetReal", self._lib.me_get_real, "get_real")
-
-    def real_setter(self, vrs: list[int] | Any) -> Setter:
-        if not all(self._is_input(vr) for vr in vrs):
-            return super().real_setter(vrs)
-        return self._buffered(vrs, "fmi2SetReal", self._lib.me_set_real, "set_real")
-
-    def slope_setter(self, vrs: list[int] | Any) -> Setter:
-        n = len(vrs)
-        vr = (ctypes.c_uint * n)(*vrs)
-        order = (c_int * n)(*([1] * n))
-        buf = (c_double * n)()
-        set_der, first = self._adapter_call(
-            "fmi2SetRealInputDerivatives", self._lib.me_set_der, "set_der"
-        )
-
-        def setter(*slopes: float) -> None:
-            buf[:] = slopes
-            if set_der(first, vr, n, order, buf) > 1:
-                raise SimulationError(self.step_failure())
-
-        return setter
-
-    def _buffered(self, vrs: Any, call: str, fn: Any, kind: str) -> Any:
-        """A getter (``kind`` get_real) or setter over the adapter's ``fn``."""
-        n = len(vrs)
-        vr = (ctypes.c_uint * n)(*vrs)
-        buf = (c_double * n)()
-        f, first = self._adapter_call(call, fn, kind)
-
-        def getter() -> Any:
-            if f(first, vr, n, buf) > 1:
-                raise SimulationError(self.step_failure())
-            return buf
-
-        def setter(*values: float) -> None:
-            buf[:] = values
-            if f(first, vr, n, buf) > 1:
-                raise SimulationError(self.step_failure())
-
-        return getter if kind == "get_real" else setter
-
-    def do_step(self, t: float, h: float) -> None:
-        self._crumb.reals[TIME] = t
-        if self._step(self._step_first, t, h, 1) > 1:
-            raise SimulationError(self.step_failure())
-
-    def fmi_handles(self) -> dict[str, int] | None:
-        if not self._adapter:
-            return None
-        lib = self._lib
-        return {
-            "component": self._adapter,
-            "get_real": _address(lib.me_get_real),
-            "set_real": _address(lib.me_set_real),
-            "set_real_input_derivatives": _address(lib.me_set_der),
-            "do_step": _address(lib.me_do_step),
-            "crumb_base": self._crumb_base,
-        }
+    def _all_inputs(self, vrs: Any) -> bool:
+        inputs = {v.vr for v in self.variables.values() if v.causality == "input"}
+        return all(vr in inputs for vr in vrs)
 
     def _free_adapter(self) -> None:
         adapter, self._adapter = self._adapter, None
         if adapter:
             self._lib.me_free(adapter)
+
+
+class CompiledMESlave(_AdaptedME, _FmiSlave):
+    """An FMI 2.0 Model-Exchange FMU integrated by the compiled adapter (``c/me_adapter.c``).
+
+    ``section`` names the configuration table in the stiffness message.
+    """
+
+    interface = "me"
+    can_interpolate_inputs = True
+
+    def __init__(
+        self,
+        path: Path,
+        name: str,
+        model_description: Any | None = None,
+        rtol: float = 1e-9,
+        section: str | None = None,
+    ) -> None:
+        self._lib = load_adapter()
+        super().__init__(path, name, model_description)
+        self.rtol = float(rtol)
+        self.section = section or name
+
+    def _create(self) -> Any:
+        from fmpy.fmi2 import FMU2Model
+
+        me = self.md.modelExchange
+        if me is None:
+            raise FmuError(f"{self.source}: the FMU has no Model Exchange interface")
+        return FMU2Model(
+            guid=self.md.guid,
+            unzipDirectory=self._tmp,
+            modelIdentifier=me.modelIdentifier,
+            instanceName=self.instance_name,
+        )
+
+    def initialize(self, start_time: float) -> None:
+        self._enter_init(start_time)
+        next_event = self._initial_events()
+        self._fmi("fmi2EnterContinuousTimeMode", self._fmu.enterContinuousTimeMode)
+        self._start_adapter(start_time, next_event)
+
+    def _initial_events(self) -> tuple[bool, float]:
+        """The event iteration after initialization: (nextEventTimeDefined, nextEventTime)."""
+        while True:
+            flags = self._fmi("fmi2NewDiscreteStates", self._fmu.newDiscreteStates)
+            if flags[1]:
+                raise SimulationError(f"{self.source}: the FMU terminated during initialization")
+            if not flags[0]:
+                return bool(flags[4]), float(flags[5])
+
+    def _me_functions(self) -> MEFunctions:
+        funcs = MEFunctions()
+        funcs.component = self._comp
+        for field, fmi_name in _FMI2_FUNCTIONS:
+            setattr(funcs, field, _address(getattr(self._dll, fmi_name)))
+        return funcs
+
+    def real_getter(self, vrs: Any) -> Getter:
+        return self._adapted_getter(vrs)
+
+    def real_setter(self, vrs: Any) -> Setter:
+        if not self._all_inputs(vrs):
+            return super().real_setter(vrs)
+        return self._adapted_setter(vrs)
+
+    def slope_setter(self, vrs: Any) -> Setter:
+        return self._adapted_slopes(vrs)
+
+    def do_step(self, t: float, h: float) -> None:
+        self._adapted_step(t, h)
 
     def reset(self) -> None:
         self._free_adapter()

@@ -1,7 +1,8 @@
 /*
- * Compiled Model-Exchange integrator of vco-cosim: an FMI 2.0 ME FMU behind functions with
- * the FMI 2.0 Co-Simulation signatures of fastloop.c (get_real, set_real, set_der, do_step),
- * whose component is the adapter (me_adapter) itself.
+ * Compiled Model-Exchange integrator of vco-cosim: an FMI 2.0 or 3.0 ME FMU behind functions
+ * with the FMI 2.0 Co-Simulation signatures of fastloop.c (get_real, set_real, set_der,
+ * do_step), whose component is the adapter (me_adapter) itself. The cs3_* functions at the
+ * end do the same for an FMI 3.0 Co-Simulation FMU (fmi3DoStep).
  *
  * do_step(t, h) integrates der(x) = f(t, x, u) over [t, t + h) with the Dormand-Prince 5(4)
  * pair (FSAL, Hairer's 4th-order dense output) and a PI step-size controller; the step size
@@ -20,6 +21,7 @@
  */
 #include <math.h>
 #include <stdarg.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -38,8 +40,16 @@ typedef struct {
     double nextEventTime;
 } fmi2_event_info;
 typedef int (*new_discrete_t)(void *, fmi2_event_info *);
+/* FMI 3.0 signatures that differ (fmi3Boolean is C99 bool, value references uint32) */
+typedef int (*get_f64_t)(void *, const unsigned int *, size_t, double *, size_t);
+typedef int (*set_f64_t)(void *, const unsigned int *, size_t, const double *, size_t);
+typedef int (*completed3_t)(void *, bool, bool *, bool *);
+typedef int (*update3_t)(void *, bool *, bool *, bool *, bool *, bool *, double *);
+typedef int (*do_step3_t)(void *, double, double, bool, bool *, bool *, bool *, double *);
 
-/* the FMU's functions, filled by the Python side (cosim/me_compiled.py, MEFunctions) */
+/* the FMU's functions, filled by the Python side (cosim/me_compiled.py, MEFunctions); with
+ * fmi_version 3, get_real, set_real, completed_integrator_step and new_discrete_states hold
+ * fmi3GetFloat64, fmi3SetFloat64, fmi3CompletedIntegratorStep, fmi3UpdateDiscreteStates */
 typedef struct {
     void *component;
     set_time_t set_time;
@@ -48,12 +58,13 @@ typedef struct {
     get_vec_t get_derivatives;
     get_vec_t get_event_indicators;
     get_vec_t get_nominals;
-    get_real_t get_real;
-    set_real_t set_real;
-    completed_t completed_integrator_step; /* NULL: completedIntegratorStepNotNeeded */
+    void *get_real;
+    void *set_real;
+    void *completed_integrator_step; /* NULL: completedIntegratorStepNotNeeded */
     mode_t_ enter_event_mode;
-    new_discrete_t new_discrete_states;
+    void *new_discrete_states;
     mode_t_ enter_continuous_time_mode;
+    int fmi_version; /* 2 or 3 */
 } me_fmi2;
 
 enum { ME_OK = 0, ME_ERR_FMI = 1, ME_ERR_STIFF = 2, ME_ERR_DIVERGED = 3, ME_ERR_TERMINATED = 4,
@@ -108,23 +119,76 @@ static int fail(me_adapter *me, int code, double t, const char *fmt, ...)
     return FMI_ERROR;
 }
 
+/* the FMI function's name in the FMU's version ("GetReal" -> fmi2GetReal / fmi3GetFloat64) */
+static const char *fmi_name(const me_adapter *me, const char *name)
+{
+    static const char *renamed[][2] = {{"SetReal", "SetFloat64"}, {"GetReal", "GetFloat64"},
+        {"GetDerivatives", "GetContinuousStateDerivatives"},
+        {"NewDiscreteStates", "UpdateDiscreteStates"}};
+    size_t i;
+    if (me->f.fmi_version == 3)
+        for (i = 0; i < sizeof renamed / sizeof renamed[0]; ++i)
+            if (strcmp(name, renamed[i][0]) == 0) return renamed[i][1];
+    return name;
+}
+
 #define CHECK(call, name, tt) do { int st_ = (call); if (st_ > 1) \
-    return fail(me, ME_ERR_FMI, (tt), "%s returned status %d at t=%.9g s", name, st_, (tt)); \
-    } while (0)
+    return fail(me, ME_ERR_FMI, (tt), "fmi%d%s returned status %d at t=%.9g s", \
+                me->f.fmi_version, fmi_name(me, name), st_, (tt)); } while (0)
+
+static int fmu_get_real(me_adapter *me, const unsigned int *vr, size_t n, double *v)
+{
+    if (me->f.fmi_version == 3) return ((get_f64_t)me->f.get_real)(me->f.component, vr, n, v, n);
+    return ((get_real_t)me->f.get_real)(me->f.component, vr, n, v);
+}
+
+static int fmu_set_real(me_adapter *me, const unsigned int *vr, size_t n, const double *v)
+{
+    if (me->f.fmi_version == 3) return ((set_f64_t)me->f.set_real)(me->f.component, vr, n, v, n);
+    return ((set_real_t)me->f.set_real)(me->f.component, vr, n, v);
+}
+
+static int fmu_completed(me_adapter *me, int *enter, int *terminate)
+{
+    bool e = false, t = false;
+    int st;
+    if (me->f.fmi_version != 3)
+        return ((completed_t)me->f.completed_integrator_step)(me->f.component, 1, enter,
+                                                              terminate);
+    st = ((completed3_t)me->f.completed_integrator_step)(me->f.component, true, &e, &t);
+    *enter = e;
+    *terminate = t;
+    return st;
+}
+
+static int fmu_update(me_adapter *me, fmi2_event_info *info)
+{
+    bool need = false, term = false, nominals = false, values = false, defined = false;
+    int st;
+    if (me->f.fmi_version != 3)
+        return ((new_discrete_t)me->f.new_discrete_states)(me->f.component, info);
+    st = ((update3_t)me->f.new_discrete_states)(me->f.component, &need, &term, &nominals,
+                                                 &values, &defined, &info->nextEventTime);
+    info->newDiscreteStatesNeeded = need;
+    info->terminateSimulation = term;
+    info->nominalsOfContinuousStatesChanged = nominals;
+    info->valuesOfContinuousStatesChanged = values;
+    info->nextEventTimeDefined = defined;
+    return st;
+}
 
 /* time, inputs (interpolated) and states of the FMU at (tau, x) */
 static int set_point(me_adapter *me, double tau, const double *x)
 {
-    CHECK(me->f.set_time(me->f.component, tau), "fmi2SetTime", tau);
+    CHECK(me->f.set_time(me->f.component, tau), "SetTime", tau);
     if (me->sloped) {
         int i;
         for (i = 0; i < me->n_in; ++i)
             me->in_buf[i] = me->in_val[i] + me->in_slope[i] * (tau - me->t_in);
-        CHECK(me->f.set_real(me->f.component, me->in_vr, (size_t)me->n_in, me->in_buf),
-              "fmi2SetReal", tau);
+        CHECK(fmu_set_real(me, me->in_vr, (size_t)me->n_in, me->in_buf), "SetReal", tau);
     }
     if (me->nx > 0)
-        CHECK(me->f.set_states(me->f.component, x, (size_t)me->nx), "fmi2SetContinuousStates",
+        CHECK(me->f.set_states(me->f.component, x, (size_t)me->nx), "SetContinuousStates",
               tau);
     return 0;
 }
@@ -134,7 +198,7 @@ static int rhs(me_adapter *me, double tau, const double *x, double *dx)
     int st = set_point(me, tau, x);
     if (st) return st;
     me->n_rhs++;
-    CHECK(me->f.get_derivatives(me->f.component, dx, (size_t)me->nx), "fmi2GetDerivatives", tau);
+    CHECK(me->f.get_derivatives(me->f.component, dx, (size_t)me->nx), "GetDerivatives", tau);
     return 0;
 }
 
@@ -143,7 +207,7 @@ static int indicators(me_adapter *me, double tau, const double *x, double *z)
     int st = set_point(me, tau, x);
     if (st) return st;
     CHECK(me->f.get_event_indicators(me->f.component, z, (size_t)me->nz),
-          "fmi2GetEventIndicators", tau);
+          "GetEventIndicators", tau);
     return 0;
 }
 
@@ -198,9 +262,9 @@ static int refresh(me_adapter *me, double tau)
     int i;
     if (me->nx > 0) {
         CHECK(me->f.get_states(me->f.component, me->x, (size_t)me->nx),
-              "fmi2GetContinuousStates", tau);
+              "GetContinuousStates", tau);
         CHECK(me->f.get_nominals(me->f.component, me->atol, (size_t)me->nx),
-              "fmi2GetNominalsOfContinuousStates", tau);
+              "GetNominalsOfContinuousStates", tau);
         for (i = 0; i < me->nx; ++i)
             me->atol[i] = me->rtol * (me->atol[i] > 0 ? fabs(me->atol[i]) : 1.0);
     }
@@ -223,15 +287,15 @@ static int event_iteration(me_adapter *me, double tau)
     int st;
     me->n_events++;
     me->last_event = tau;
-    CHECK(me->f.enter_event_mode(me->f.component), "fmi2EnterEventMode", tau);
+    CHECK(me->f.enter_event_mode(me->f.component), "EnterEventMode", tau);
     do {
         memset(&info, 0, sizeof info);
-        CHECK(me->f.new_discrete_states(me->f.component, &info), "fmi2NewDiscreteStates", tau);
+        CHECK(fmu_update(me, &info), "NewDiscreteStates", tau);
         if (info.terminateSimulation)
             return fail(me, ME_ERR_TERMINATED, tau, "the FMU terminated the simulation at "
                         "t=%.9g s", tau);
     } while (info.newDiscreteStatesNeeded);
-    CHECK(me->f.enter_continuous_time_mode(me->f.component), "fmi2EnterContinuousTimeMode",
+    CHECK(me->f.enter_continuous_time_mode(me->f.component), "EnterContinuousTimeMode",
           tau);
     me_set_time_event(me, info.nextEventTimeDefined, info.nextEventTime);
     st = me_sync(me);
@@ -399,8 +463,7 @@ static int after_step(me_adapter *me, double t, double hs, double *t_new)
     memcpy(me->z, me->z1, sizeof(double) * (size_t)me->nz);
     if (me->f.completed_integrator_step) {
         if ((st = set_point(me, me->t, me->x))) return st;
-        CHECK(me->f.completed_integrator_step(me->f.component, 1, &enter, &terminate),
-              "fmi2CompletedIntegratorStep", me->t);
+        CHECK(fmu_completed(me, &enter, &terminate), "CompletedIntegratorStep", me->t);
         if (terminate)
             return fail(me, ME_ERR_TERMINATED, me->t, "the FMU terminated the simulation at "
                         "t=%.9g s", me->t);
@@ -520,7 +583,7 @@ int me_set_real(me_adapter *me, const unsigned int *vr, size_t n, const double *
     for (i = 0; i < (size_t)me->n_in; ++i)
         if (me->in_slope[i] != 0.0) me->sloped = 1;
     me->t_in = me->t;
-    CHECK(me->f.set_real(me->f.component, vr, n, value), "fmi2SetReal", me->t);
+    CHECK(fmu_set_real(me, vr, n, value), "SetReal", me->t);
     return 0;
 }
 
@@ -545,7 +608,7 @@ int me_set_der(me_adapter *me, const unsigned int *vr, size_t n, const int *orde
 /* fmi2GetReal-shaped: straight to the FMU (at the adapter's current point). */
 int me_get_real(me_adapter *me, const unsigned int *vr, size_t n, double *value)
 {
-    CHECK(me->f.get_real(me->f.component, vr, n, value), "fmi2GetReal", me->t);
+    CHECK(fmu_get_real(me, vr, n, value), "GetReal", me->t);
     return 0;
 }
 
@@ -577,4 +640,64 @@ double me_state(const me_adapter *me, double *x)
 {
     memcpy(x, me->x, sizeof(double) * (size_t)(me->nx > 0 ? me->nx : 0));
     return me->h_prop;
+}
+
+/* ---- FMI 3.0 Co-Simulation behind the FMI 2.0 CS signatures ---------------------------- */
+
+typedef struct {
+    void *component;
+    get_f64_t get_float64;
+    set_f64_t set_float64;
+    do_step3_t do_step;
+    int slopes_requested; /* set_der was called with a non-zero slope (FMI 3 CS has none) */
+    int error_code;
+    double error_time;
+    char message[256];
+} cs3_adapter;
+
+int cs3_get_real(cs3_adapter *cs, const unsigned int *vr, size_t n, double *value)
+{
+    return cs->get_float64(cs->component, vr, n, value, n);
+}
+
+int cs3_set_real(cs3_adapter *cs, const unsigned int *vr, size_t n, const double *value)
+{
+    return cs->set_float64(cs->component, vr, n, value, n);
+}
+
+/* FMI 3.0 CS takes no input derivatives: held inputs; a non-zero slope is recorded */
+int cs3_set_der(cs3_adapter *cs, const unsigned int *vr, size_t n, const int *order,
+                const double *value)
+{
+    size_t i;
+    (void)vr; (void)order;
+    for (i = 0; i < n; ++i)
+        if (value[i] != 0.0) cs->slopes_requested = 1;
+    return 0;
+}
+
+static int cs3_fail(cs3_adapter *cs, int code, double t, const char *what)
+{
+    cs->error_code = code;
+    cs->error_time = t;
+    snprintf(cs->message, sizeof cs->message, "%s at t=%.9g s", what, t);
+    return FMI_ERROR;
+}
+
+/* fmi3DoStep over [t, t + h); an early return or a terminate request is an error */
+int cs3_do_step(cs3_adapter *cs, double t, double h, int no_prior)
+{
+    bool event = false, terminate = false, early = false;
+    double last = t;
+    int st = cs->do_step(cs->component, t, h, no_prior != 0, &event, &terminate, &early, &last);
+    if (st > 1) {
+        snprintf(cs->message, sizeof cs->message, "fmi3DoStep returned status %d at t=%.9g s",
+                 st, t);
+        cs->error_code = ME_ERR_FMI;
+        cs->error_time = t;
+        return st;
+    }
+    if (terminate) return cs3_fail(cs, ME_ERR_TERMINATED, t, "the FMU terminated the simulation");
+    if (early) return cs3_fail(cs, ME_ERR_STEPS, last, "fmi3DoStep returned early");
+    return st;
 }
