@@ -3,8 +3,10 @@ stiffness stop, and the RCO ME rig in the compiled loop against the CS run."""
 
 from __future__ import annotations
 
+import ctypes
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -12,7 +14,7 @@ from cosim_helpers import damping_controller
 
 from vco_cosim.cosim.config import RigConfig
 from vco_cosim.cosim.master import simulate
-from vco_cosim.cosim.me_compiled import CompiledMESlave
+from vco_cosim.cosim.me_compiled import CompiledMESlave, compiled_fmi3_cs, compiled_fmi3_me
 from vco_cosim.cosim.rig import build_rig
 from vco_cosim.cosim.runner import design_from_config
 from vco_cosim.cosim.slaves import ModelExchangeSlave
@@ -188,3 +190,82 @@ def test_diverging_me_run_stops_early_and_keeps_its_record(fmus) -> None:
     assert not res.stable and "unstable" in res.message
     assert 0 < len(res.data) < cfg.n_steps
     assert np.isfinite(res.data["acceleration"].to_numpy()).all()
+
+
+# --- FMI 3.0 ------------------------------------------------------------------------------
+
+REF3 = DATA / "reference_fmus3"
+
+
+def fmi3_me(name: str) -> Any:
+    from fmpy import read_model_description
+
+    path = REF3 / name
+    slave = compiled_fmi3_me(path, "structure", read_model_description(str(path)), RTOL, "rig")
+    slave.set_parameters({})
+    slave.initialize(0.0)
+    return slave
+
+
+def test_fmi3_bounce_times_match_the_analytic_ones() -> None:
+    with fmi3_me("BouncingBall.fmu") as ball:
+        events, seen = [], 0
+        for k in range(2600):
+            ball.do_step(k * 1e-3, 1e-3)
+            if ball.stats()["events"] > seen:
+                seen = ball.stats()["events"]
+                events.append(ball.last_event_time())
+    expected = analytic_bounces()
+    np.testing.assert_allclose(events[: len(expected) - 1], expected[:-1], rtol=0, atol=1e-6)
+
+
+def test_fmi3_time_events_without_states() -> None:
+    """Stair (nx = 0): its counter steps at every whole second, a time event each."""
+    with fmi3_me("Stair.fmu") as stair:
+        for k in range(25):
+            stair.do_step(k * 0.1, 0.1)
+        assert stair.stats()["events"] == 2 and stair.last_event_time() == pytest.approx(2.0)
+
+
+def test_fmi3_array_ports_keep_cvode(fmus) -> None:
+    """StateSpace's u and y are arrays: their elements are not plain value references."""
+    from test_fmi3_slaves import config, state_space_structure
+
+    from vco_cosim.cosim.slaves_fmi3 import Fmi3ModelExchangeSlave
+
+    with build_rig(config(state_space_structure())) as rig:
+        assert type(rig.structure) is Fmi3ModelExchangeSlave
+
+
+def test_fmi3_cs_adapter_steps_like_the_python_slave() -> None:
+    """Dahlquist (FMI 3 CS): fmi3DoStep through cs3_* (what the compiled loop calls) gives
+    the values the Python slave's own fmi3DoStep gives."""
+    from fmpy import read_model_description
+
+    from vco_cosim.cosim.me_compiled import load_adapter
+
+    path = REF3 / "Dahlquist.fmu"
+    md = read_model_description(str(path))
+    lib, values = load_adapter(), []
+    for through_adapter in (True, False):
+        with compiled_fmi3_cs(path, "structure", md) as s:
+            s.set_parameters({"k": 2.0})
+            s.initialize(0.0)
+            handles, x = s.fmi_handles(), s.variables["x"].vr
+            vr, out = (ctypes.c_uint * 1)(x), (ctypes.c_double * 1)()
+            for k in range(20):
+                if through_adapter:
+                    assert (
+                        lib.cs3_do_step(
+                            ctypes.c_void_p(handles["component"]),
+                            ctypes.c_double(k * 0.05),
+                            ctypes.c_double(0.05),
+                            1,
+                        )
+                        == 0
+                    )
+                else:
+                    s.do_step(k * 0.05, 0.05)
+            assert lib.cs3_get_real(ctypes.c_void_p(handles["component"]), vr, 1, out) == 0
+            values.append(out[0])
+    assert values[0] == values[1] and 0.0 < values[0] < 1.0

@@ -545,15 +545,19 @@ def _run_fast(run: _Run) -> bool:
     sp = rig.structure_ports
     out_vr = [sp.vr("displacement"), sp.vr("velocity"), sp.vr("acceleration")]
     in_port = "command_input" if rig.monolithic else "force_input"
-    s_c = fastpath.c_slave(handles[0], out_vr, [sp.vr(in_port), sp.vr("disturbance_input")])
-    a_c = None
+    vrs = [(out_vr, [sp.vr(in_port), sp.vr("disturbance_input")])]
     if rig.actuator is not None:
         ap = rig.actuator_ports
-        a_c = fastpath.c_slave(
-            handles[1],
-            [ap.vr("force_output")],
-            [ap.vr("command_input"), ap.vr("host_displacement"), ap.vr("host_velocity")],
+        vrs.append(
+            (
+                [ap.vr("force_output")],
+                [ap.vr("command_input"), ap.vr("host_displacement"), ap.vr("host_velocity")],
+            )
         )
+    if any(vr >> 32 for pair in vrs for vr in (*pair[0], *pair[1])):
+        return False  # an FMI 3 array element (virtual value reference): the Python loop
+    s_c = fastpath.c_slave(handles[0], *vrs[0])
+    a_c = fastpath.c_slave(handles[1], *vrs[1]) if rig.actuator is not None else None
     rec = fastpath.record_struct(run.buf)
 
     def chunk(k0: int, k1: int, dist: np.ndarray, noise: np.ndarray) -> None:

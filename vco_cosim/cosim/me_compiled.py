@@ -345,6 +345,157 @@ class CompiledMESlave(_AdaptedME, _FmiSlave):
         super().close()
 
 
+_FMI3_FUNCTIONS = {
+    "set_time": "fmi3SetTime",
+    "set_states": "fmi3SetContinuousStates",
+    "get_states": "fmi3GetContinuousStates",
+    "get_derivatives": "fmi3GetContinuousStateDerivatives",
+    "get_event_indicators": "fmi3GetEventIndicators",
+    "get_nominals": "fmi3GetNominalsOfContinuousStates",
+    "get_real": "fmi3GetFloat64",
+    "set_real": "fmi3SetFloat64",
+    "completed_integrator_step": "fmi3CompletedIntegratorStep",
+    "enter_event_mode": "fmi3EnterEventMode",
+    "new_discrete_states": "fmi3UpdateDiscreteStates",
+    "enter_continuous_time_mode": "fmi3EnterContinuousTimeMode",
+}
+
+
+def _scalar_vrs(slave: Any, vrs: Any) -> list[int]:
+    """``vrs`` if none names an array element (the adapters take plain value references)."""
+    if any(int(vr) >> 32 for vr in vrs):
+        raise FmuError(
+            f"{slave.source}: array-element ports need the CVode ME integrator;"
+            f' set [{slave.section}] me_solver = "cvode"'
+        )
+    return [int(vr) for vr in vrs]
+
+
+def has_array_ports(md: Any) -> bool:
+    """True if an input or output of the FMI 3 model is an array: its elements have
+    virtual value references, which the adapter does not take (CVode runs it instead)."""
+    return any(
+        getattr(v, "dimensions", None) and v.causality in ("input", "output")
+        for v in md.modelVariables
+    )
+
+
+def _fmi3_classes() -> tuple[type, type]:
+    """The FMI 3.0 slaves of :mod:`vco_cosim.cosim.slaves_fmi3` (imported on demand)."""
+    from vco_cosim.cosim.slaves_fmi3 import Fmi3CoSimSlave, Fmi3ModelExchangeSlave
+
+    return Fmi3CoSimSlave, Fmi3ModelExchangeSlave
+
+
+def compiled_fmi3_me(path: Path, name: str, md: Any, rtol: float, section: str) -> Any:
+    """An FMI 3.0 ME slave integrated by the compiled adapter."""
+    _, base = _fmi3_classes()
+
+    class CompiledFmi3MESlave(_AdaptedME, base):  # type: ignore[misc, valid-type]
+        """FMI 3.0 Model Exchange, set up by the CVode slave's code, stepped by the adapter."""
+
+        _fmi_version = 3
+
+        def __init__(self) -> None:
+            self._lib = load_adapter()
+            base.__init__(self, path, name, md, rtol=rtol)
+            self.section = section
+
+        def initialize(self, start_time: float) -> None:
+            self._enter_init(start_time)
+            self._update_discrete_states()
+            self._call("fmi3EnterContinuousTimeMode")
+            nx, nz = ctypes.c_size_t(), ctypes.c_size_t()
+            self._call("fmi3GetNumberOfContinuousStates", ctypes.byref(nx))
+            self._call("fmi3GetNumberOfEventIndicators", ctypes.byref(nz))
+            self._nx, self._nz = nx.value, nz.value
+            defined = self._next_event != float("inf")
+            self._start_adapter(start_time, (defined, self._next_event if defined else 0.0))
+
+        def _sizes(self) -> tuple[int, int]:
+            return self._nx, self._nz
+
+        def _me_functions(self) -> MEFunctions:
+            dll, comp = self.fmi_binary()
+            funcs = MEFunctions()
+            funcs.component = comp
+            for field, fmi_name in _FMI3_FUNCTIONS.items():
+                setattr(funcs, field, _address(getattr(dll, fmi_name)))
+            return funcs
+
+        def _all_inputs(self, vrs: Any) -> bool:
+            return all(self._by_vr[vr].causality == "input" for vr in vrs)
+
+        def real_getter(self, vrs: Any) -> Getter:
+            return self._adapted_getter(_scalar_vrs(self, vrs))
+
+        def real_setter(self, vrs: Any) -> Setter:
+            vrs = _scalar_vrs(self, vrs)
+            if not self._all_inputs(vrs):
+                return base.real_setter(self, vrs)
+            return self._adapted_setter(vrs)
+
+        def slope_setter(self, vrs: Any) -> Setter:
+            return self._adapted_slopes(_scalar_vrs(self, vrs))
+
+        def do_step(self, t: float, h: float) -> None:
+            self._adapted_step(t, h)
+
+        def reset(self) -> None:
+            self._free_adapter()
+            base.reset(self)
+
+        def close(self) -> None:
+            self._free_adapter()
+            base.close(self)
+
+    return CompiledFmi3MESlave()
+
+
+def compiled_fmi3_cs(path: Path, name: str, md: Any) -> Any:
+    """An FMI 3.0 CS slave that the compiled loop can drive (through ``cs3_*``)."""
+    base, _ = _fmi3_classes()
+
+    class CompiledFmi3CoSimSlave(_Adapted, base):  # type: ignore[misc, valid-type]
+        """FMI 3.0 Co-Simulation; no input derivatives, so inputs are held (as in Python)."""
+
+        _fmi_version = 3
+        _prefix = "cs3"
+
+        def __init__(self) -> None:
+            self._lib = load_adapter()
+            self._cs = CS3Adapter()
+            base.__init__(self, path, name, md)
+
+        def initialize(self, start_time: float) -> None:
+            base.initialize(self, start_time)
+            dll, comp = self.fmi_binary()
+            cs = self._cs = CS3Adapter()
+            cs.component = comp
+            cs.get_float64 = _address(dll.fmi3GetFloat64)
+            cs.set_float64 = _address(dll.fmi3SetFloat64)
+            cs.do_step = _address(dll.fmi3DoStep)
+            self._adapter = ctypes.addressof(cs)  # the Python loop keeps base's calls
+
+        def step_failure(self) -> str:
+            cs = self._cs
+            if not self._adapter or cs.error_code == 0:
+                return ""
+            detail = cs.message.decode("utf-8", "replace")
+            fmu_detail = self.last_message() if cs.error_code == ERR_FMI else ""
+            return f"{self.source} ({self.name}): {detail}{fmu_detail}"
+
+        def reset(self) -> None:
+            self._adapter = None
+            base.reset(self)
+
+        def close(self) -> None:
+            self._adapter = None
+            base.close(self)
+
+    return CompiledFmi3CoSimSlave()
+
+
 def bench_variants(duration: float = 1.0) -> list[tuple[str, Any]]:
     """``vco-cosim bench`` variants: the bench rig (RCO + proof-mass, LQR, 20 kHz) with the
     structure as Model Exchange, integrated by this module (``me-compiled``) or by CVode

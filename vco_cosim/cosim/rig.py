@@ -16,7 +16,13 @@ from pathlib import Path
 from typing import Any
 
 from vco_cosim.cosim.config import ActuatorSpec, RigConfig, SlaveSpec, looks_like_mass
-from vco_cosim.cosim.me_compiled import CompiledMESlave, compiled_available
+from vco_cosim.cosim.me_compiled import (
+    CompiledMESlave,
+    compiled_available,
+    compiled_fmi3_cs,
+    compiled_fmi3_me,
+    has_array_ports,
+)
 from vco_cosim.cosim.ports import LIBRARY_PORTS, REAL_TYPES, BoundPorts, bind_ports
 from vco_cosim.cosim.presets import find_preset
 from vco_cosim.cosim.signals import DisturbanceSpec
@@ -224,8 +230,11 @@ def open_slave(
     if md.fmiVersion.startswith("3."):
         from vco_cosim.cosim.slaves_fmi3 import Fmi3CoSimSlave, Fmi3ModelExchangeSlave
 
+        compiled = compiled_available()
         if interface == "cs":
-            return Fmi3CoSimSlave(path, name, md)
+            return compiled_fmi3_cs(path, name, md) if compiled else Fmi3CoSimSlave(path, name, md)
+        if me_solver == "compiled" and compiled and not has_array_ports(md):
+            return compiled_fmi3_me(path, name, md, rtol, section or name)
         return Fmi3ModelExchangeSlave(path, name, md, rtol=rtol)
     if interface == "cs":
         return CoSimSlave(path, name, md)
