@@ -536,6 +536,9 @@ int me_do_step(me_adapter *me, double t, double h, int no_prior)
     if (me->h_prop <= 0.0) me->h_prop = h;
     while (me->t < t_end) {
         double t_stop = t_end;
+        if (++steps > MAX_STEPS_PER_CALL)
+            return fail(me, ME_ERR_STEPS, me->t, "more than %d steps or events in one "
+                        "communication step at t=%.9g s", MAX_STEPS_PER_CALL, me->t);
         if (me->time_event_defined && me->time_event <= me->t) {
             const double te = me->t;
             if ((st = set_point(me, te, me->x))) return st;
@@ -545,9 +548,6 @@ int me_do_step(me_adapter *me, double t, double h, int no_prior)
         }
         if (me->time_event_defined && me->time_event < t_end) t_stop = me->time_event;
         if ((st = one_step(me, t_stop, h, &need_k1))) return st;
-        if (++steps > MAX_STEPS_PER_CALL)
-            return fail(me, ME_ERR_STEPS, me->t, "more than %d steps in one communication "
-                        "step at t=%.9g s", MAX_STEPS_PER_CALL, me->t);
     }
     if (me->time_event_defined && me->time_event <= t_end) {
         if ((st = set_point(me, t_end, me->x))) return st;
