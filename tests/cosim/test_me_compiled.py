@@ -61,13 +61,16 @@ def run_ball(h: float, n: int) -> tuple[np.ndarray, list[float]]:
         return np.array(heights), events
 
 
-def test_bounce_times_match_the_analytic_ones() -> None:
+@pytest.mark.parametrize(("h", "bounces"), [(1e-3, 10), (0.05, 5)])
+def test_bounce_times_match_the_analytic_ones(h: float, bounces: int) -> None:
     """Located on the dense output: the error is the integration error, ~rtol * 1 s, far
-    below the 1e-6 s allowed (events whose time is not a communication point)."""
-    _, events = run_ball(1e-3, 2600)
-    expected = analytic_bounces()
-    assert len(events) >= len(expected) - 1
-    np.testing.assert_allclose(events[: len(expected) - 1], expected[:-1], rtol=0, atol=1e-6)
+    below the 1e-6 s allowed. With h = 0.05 s the integrator's steps span many
+    milliseconds, so the dense output (not a short step) places the event; the first five
+    bounces are > 0.15 s apart, one per communication step."""
+    _, events = run_ball(h, int(2.6 / h))
+    expected = analytic_bounces()[:bounces]
+    assert len(events) >= bounces
+    np.testing.assert_allclose(events[:bounces], expected, rtol=0, atol=1e-6)
 
 
 def test_bouncing_ball_matches_fmpy_cvode() -> None:
