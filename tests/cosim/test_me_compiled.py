@@ -272,3 +272,15 @@ def test_fmi3_cs_adapter_steps_like_the_python_slave() -> None:
             assert lib.cs3_get_real(ctypes.c_void_p(handles["component"]), vr, 1, out) == 0
             values.append(out[0])
     assert values[0] == values[1] and 0.0 < values[0] < 1.0
+
+
+def test_a_stiff_structure_stops_the_compiled_loop_with_the_hint(fmus) -> None:
+    """c = 1e9 N s/m on 1.2 kg: an eigenvalue of -c/m ~ -8e8 1/s, so the explicit method's
+    stable step (~3.3 / 8e8 s) is ~1e-4 of the communication step: stiff."""
+    cfg = rco_config("me", duration=0.01)
+    cfg.structure.parameters["c"] = 1e9
+    with build_rig(cfg) as rig, pytest.raises(SimulationError) as info:
+        simulate(rig, design_from_config(cfg, rig))
+    msg = str(info.value)
+    assert msg.startswith("sdof.fmu (structure) is too stiff for the compiled ME integrator at t")
+    assert msg.endswith('set [structure] me_solver = "cvode"') and "\n" not in msg
