@@ -12,6 +12,12 @@ getters, setters and ``do_step`` call the same functions.
 Tolerances: ``rtol`` per state, absolute tolerance ``rtol * nominal`` (the FMU's nominals).
 An FMU the explicit method cannot integrate (stiff) stops with one line that names the
 ``me_solver = "cvode"`` fallback.
+
+FMI 3.0: :func:`compiled_fmi3_me` does the same for an FMI 3.0 ME FMU with scalar ports
+(the set-up is the CVode slave's of :mod:`vco_cosim.cosim.slaves_fmi3`), and
+:func:`compiled_fmi3_cs` gives an FMI 3.0 CS slave the ``cs3_*`` functions, so the compiled
+loop drives it too (held inputs: FMI 3.0 CS takes no input derivatives, and the slave's
+``can_interpolate_inputs = False`` keeps the master from sending slopes).
 """
 
 from __future__ import annotations
@@ -499,7 +505,7 @@ def compiled_fmi3_cs(path: Path, name: str, md: Any) -> Any:
 def bench_variants(duration: float = 1.0) -> list[tuple[str, Any]]:
     """``vco-cosim bench`` variants: the bench rig (RCO + proof-mass, LQR, 20 kHz) with the
     structure as Model Exchange, integrated by this module (``me-compiled``) or by CVode
-    (``me-cvode``, the Python loop: ~100x slower, so keep its duration short)."""
+    (``me-cvode``, the Python loop: ~700x slower, so keep its duration short)."""
     from vco_cosim.commands.bench import bench_config
 
     out = []
