@@ -26,6 +26,8 @@ DEFAULT_STEP = 5e-5
 MAX_ACTUATOR_ERROR = 1.0
 DEFAULT_DIVERGENCE_BOUND = 1e6  # m/s^2 on |a|: far above any controlled response
 INTERFACES = ("auto", "cs", "me")
+#: integrators of a Model-Exchange slave (cosim/me_compiled.py, or CVode in cosim/slaves.py)
+ME_SOLVERS = ("compiled", "cvode")
 SECTIONS = (
     "simulation",
     "structure",
@@ -51,6 +53,7 @@ class SlaveSpec:
     parameters: dict[str, float] = field(default_factory=dict)
     interface: str = "auto"
     rtol: float = 1e-9
+    me_solver: str = "compiled"
 
 
 @dataclass
@@ -297,7 +300,7 @@ class _Parser:
         cfg.band = (low, high)
 
     def slave(self, section: str, t: dict[str, Any], role: str) -> SlaveSpec:
-        common = ("preset", "fmu", "ports", "parameters", "interface", "rtol")
+        common = ("preset", "fmu", "ports", "parameters", "interface", "rtol", "me_solver")
         extra = (
             "stiffness_error",
             "damping_error",
@@ -325,6 +328,7 @@ class _Parser:
         spec.parameters = self.parameters(section, t.get("parameters", {}))
         spec.interface = self.string(section, t, "interface", "auto", INTERFACES)
         spec.rtol = self.number(section, t, "rtol", 1e-9, lambda v: 0 < v < 1, "in (0, 1)")
+        spec.me_solver = self.string(section, t, "me_solver", "compiled", ME_SOLVERS)
         if isinstance(spec, ActuatorSpec):
             self.actuator_extra(section, t, spec)
         return spec
@@ -335,12 +339,15 @@ class _Parser:
                 raise self.err(f"{section}.ports", key, f"must be a variable name, got {value!r}")
         return dict(t)
 
-    def parameters(self, section: str, t: Any) -> dict[str, float]:
+    def parameters(self, section: str, t: Any) -> dict[str, Any]:
         where = f"{section}.parameters"
         if not isinstance(t, dict):
             raise ConfigError(f"{self.source}: [{where}] must be a table")
-        out = {}
+        out: dict[str, Any] = {}
         for key, value in t.items():
+            if isinstance(value, list):
+                out[key] = self.array_parameter(where, key, value)
+                continue
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise self.err(where, key, f"must be a number, got {plain(value)}")
             if not math.isfinite(value):
@@ -348,6 +355,23 @@ class _Parser:
             if looks_like_mass(key) and value <= 0:
                 raise self.err(where, key, f"a mass must be > 0, got {plain(value)}")
             out[key] = float(value)
+        return out
+
+    def array_parameter(self, where: str, key: str, value: list) -> list:
+        """An array parameter (flat row-major or nested lists) of finite numbers, as
+        floats; the FMU's dimensions are checked when the rig is built."""
+        if not value:
+            raise self.err(where, key, "an array parameter must not be empty")
+        out = []
+        for item in value:
+            if isinstance(item, list):
+                out.append(self.array_parameter(where, key, item))
+            elif isinstance(item, bool) or not isinstance(item, int | float):
+                raise self.err(where, key, f"array entries must be numbers, got {plain(item)}")
+            elif not math.isfinite(item):
+                raise self.err(where, key, f"array entries must be finite, got {plain(item)}")
+            else:
+                out.append(float(item))
         return out
 
     def actuator_extra(self, section: str, t: dict[str, Any], spec: ActuatorSpec) -> None:

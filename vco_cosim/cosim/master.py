@@ -542,15 +542,19 @@ def _run_fast(run: _Run) -> bool:
     sp = rig.structure_ports
     out_vr = [sp.vr("displacement"), sp.vr("velocity"), sp.vr("acceleration")]
     in_port = "command_input" if rig.monolithic else "force_input"
-    s_c = fastpath.c_slave(handles[0], out_vr, [sp.vr(in_port), sp.vr("disturbance_input")])
-    a_c = None
+    vrs = [(out_vr, [sp.vr(in_port), sp.vr("disturbance_input")])]
     if rig.actuator is not None:
         ap = rig.actuator_ports
-        a_c = fastpath.c_slave(
-            handles[1],
-            [ap.vr("force_output")],
-            [ap.vr("command_input"), ap.vr("host_displacement"), ap.vr("host_velocity")],
+        vrs.append(
+            (
+                [ap.vr("force_output")],
+                [ap.vr("command_input"), ap.vr("host_displacement"), ap.vr("host_velocity")],
+            )
         )
+    if any(vr >> 32 for pair in vrs for vr in (*pair[0], *pair[1])):
+        return False  # an FMI 3 array element (virtual value reference): the Python loop
+    s_c = fastpath.c_slave(handles[0], *vrs[0])
+    a_c = fastpath.c_slave(handles[1], *vrs[1]) if rig.actuator is not None else None
 
     def steps(k0: int, k1: int, j0: int, dist: np.ndarray, noise: np.ndarray) -> Any:
         rec = fastpath.record_struct(run.buf, j0)
@@ -576,6 +580,9 @@ def _run_fast(run: _Run) -> bool:
 def _fmi_error(rig: Rig, call: int, status: int, t: float, h: float) -> SimulationError:
     who, fn = fastpath.CALLS.get(call, ("structure", "an FMI call"))
     slave = rig.structure if who == "structure" else rig.actuator
+    own = getattr(slave, "step_failure", None)  # an adapter's own message (me_compiled)
+    if own is not None and own():
+        return SimulationError(own())
     labels = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
     label = labels[status] if 0 <= status < len(labels) else str(status)
     detail = slave.last_message() if hasattr(slave, "last_message") else ""
