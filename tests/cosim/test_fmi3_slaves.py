@@ -221,3 +221,10 @@ def test_coarse_internal_step_picks_me_for_auto() -> None:
     structure = state_space_structure(interface="auto")
     with build_rig(config(structure)) as rig:
         assert rig.structure.interface == "me"  # fixedInternalStepSize = 1 s >> 5e-5 s
+
+
+def test_coarse_internal_step_warns_for_cs() -> None:
+    structure = state_space_structure(interface="cs")
+    with pytest.warns(RuntimeWarning, match="steps internally by 1 s"):
+        rig = build_rig(config(structure))
+    rig.close()

@@ -4,7 +4,8 @@ x' = f(x, u), y = g(x, u)  ->  A = df/dx, B = df/du, C = dg/dx, D = dg/du, by ce
 differences with steps scaled by the state nominals (h_j = rel_step * max(|x_j|, nom_j);
 rel_step = 1e-5, near the cube root of machine epsilon, balances truncation and round-off),
 or by fmi2GetDirectionalDerivative when the FMU provides it. States are ordered as the
-FMU's ModelStructure/Derivatives list; inputs and outputs as the names passed in.
+FMU's ModelStructure/Derivatives list; inputs and outputs as the names passed in. FMI 3.0
+FMUs go through :mod:`vco_cosim.analysis.linearize_fmi3` (array elements as scalars).
 
 FMUs are extracted under the run's temporary folder
 (:func:`vco_cosim.cosim.isolation.temp_root`) and every FMI call of a session is marked on
@@ -167,6 +168,12 @@ def _me_session(
     md = open_fmu_description(path)
     if md.modelExchange is None:
         raise FmuError(f"{path}: no Model-Exchange interface; linearize_fmu needs one")
+    if md.fmiVersion.startswith("3."):
+        from vco_cosim.analysis.linearize_fmi3 import fmi3_me_session
+
+        with fmi3_me_session(path, md, parameters or {}, at_time) as session:
+            yield session
+        return
     tmp = tempfile.mkdtemp(prefix="vco_lin_", dir=temp_root())
     fmu = None
     try:
@@ -244,4 +251,8 @@ def state_names(path: str | Path) -> list[str]:
     from vco_cosim.fmu.inspect import open_fmu_description
 
     md = open_fmu_description(path)
+    if md.fmiVersion.startswith("3."):
+        from vco_cosim.analysis.linearize_fmi3 import state_names3
+
+        return state_names3(md)
     return [d.variable.derivative.name for d in md.derivatives]

@@ -190,6 +190,11 @@ def _open_slave(cfg: RigConfig, spec: SlaveSpec, path: Path, name: str) -> Slave
     md = read_description(path)
     interface = spec.interface
     where = f"{cfg.source}: [{spec.section}] interface"
+    if md.coSimulation is None and md.modelExchange is None:
+        raise ConfigError(
+            f"{where}: {path.name} has neither Co-Simulation nor Model Exchange "
+            "(Scheduled Execution only); it cannot be a structure"
+        )
     coarse = coarse_internal_step(md, cfg.step)
     if interface == "auto":
         interface = "cs" if md.coSimulation is not None else "me"
