@@ -225,6 +225,6 @@ def test_coarse_internal_step_picks_me_for_auto() -> None:
 
 def test_coarse_internal_step_warns_for_cs() -> None:
     structure = state_space_structure(interface="cs")
-    with pytest.warns(RuntimeWarning, match="steps internally by 1 s"):
+    with pytest.warns(RuntimeWarning, match=r"StateSpace.fmu steps internally by 1(\.0)? s"):
         rig = build_rig(config(structure))
     rig.close()
