@@ -42,3 +42,18 @@ def vendor_fmus(fmus: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[st
             fmus / "sdof.fmu", out / "vendor_nointerp.fmu", interpolate=False
         ),
     }
+
+
+@pytest.fixture(scope="session")
+def vendor3_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Vendor-style FMI 3.0 FMUs with array ports and parameters: CS+ME and ME-only."""
+    from vendor3_fmus import build_vendor3_fmu
+
+    out = tmp_path_factory.mktemp("vendor3")
+    try:
+        return {
+            "both": build_vendor3_fmu(out / "vendor3.fmu"),
+            "me_only": build_vendor3_fmu(out / "vendor3_me.fmu", me_only=True),
+        }
+    except OSError:
+        pytest.skip("no C compiler")
