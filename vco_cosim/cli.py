@@ -41,6 +41,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "campaign",
     "robustness",
     "tune",
+    "export",
 )
 
 DEFAULT_COMMAND = "demo"

@@ -127,7 +127,7 @@ def file_is_ours(path: Path) -> bool:
             if head == b"\x89PNG\r\n\x1a\n":
                 return _png_marked(f)
         if head.startswith(b"PK\x03\x04"):
-            return _xlsx_marked(path)
+            return _zip_marked(path)
         return _text_marked(path)
     except (OSError, ValueError, zipfile.BadZipFile):
         return False
@@ -149,9 +149,13 @@ def _png_marked(f) -> bool:
             return True
 
 
-def _xlsx_marked(path: Path) -> bool:
+def _zip_marked(path: Path) -> bool:
+    """An XLSX's keywords, or the archive comment (FMU, SSP) naming MARK_KEY."""
     with zipfile.ZipFile(path) as z:
-        return MARK_KEY.encode() in z.read("docProps/core.xml")
+        if z.comment.startswith(f"{MARK_KEY}:".encode()):
+            return True
+        names = set(z.namelist())
+        return "docProps/core.xml" in names and MARK_KEY.encode() in z.read("docProps/core.xml")
 
 
 def _text_marked(path: Path) -> bool:
