@@ -79,17 +79,22 @@ def source_files(fmi: str) -> list[str]:
 
 def compile_sources(sources: Path, fmi: str, out_dir: Path) -> Path:
     """gcc the FMU's sources into ``out_dir/<model identifier>.so``."""
-    out_dir.mkdir(parents=True, exist_ok=True)
     lib = out_dir / f"{MODEL_IDENTIFIER}.so"
+    return run_gcc(sources, source_files(fmi), lib, "controller FMU")
+
+
+def run_gcc(sources: Path, files: list[str], lib: Path, what: str) -> Path:
+    """Compile ``files`` of ``sources`` into the shared library ``lib``."""
+    lib.parent.mkdir(parents=True, exist_ok=True)
     cmd = ["gcc", *CFLAGS, f"-I{sources}", "-o", str(lib)]
-    cmd += [str(sources / f) for f in source_files(fmi)] + ["-lm"]
+    cmd += [str(sources / f) for f in files] + ["-lm"]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True)
     except OSError as exc:
-        raise BuildError(f"controller FMU: cannot run gcc: {exc}") from None
+        raise BuildError(f"{what}: cannot run gcc: {exc}") from None
     if proc.returncode != 0:
         first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr)
-        raise BuildError(f"controller FMU: gcc failed: {first.strip()[:300]}")
+        raise BuildError(f"{what}: gcc failed: {first.strip()[:300]}")
     return lib
 
 
