@@ -41,6 +41,7 @@ def _random_stable(order: int) -> DiscreteStateSpaceController:
 CONTROLLERS = {
     "lqr": lambda: design_controller("lqr", {"Q": [1.0, 1.0, 1.5, 1.0], "R": 1e-4}, TS),
     "linear-order-9": lambda: _random_stable(9),
+    "smc": lambda: design_controller("smc", {}, TS),
     "none": lambda: NoController(TS, {}),
 }
 
