@@ -40,6 +40,10 @@ def design_from_config(cfg: RigConfig, rig: Rig) -> Any:
     kind = cfg.controller.get("kind", "none")
     if kind == "none":
         return NullController(cfg.step)
+    if kind == "fmu":  # a closed SSP rig's controller (vco-cosim export --ssp)
+        from vco_cosim.export.fmu_controller import FmuController
+
+        return FmuController(cfg.controller.get("fmu", ""))
     from vco_cosim.control.design import design_controller
     from vco_cosim.vco import ActuatorParams, VCOParams
 

@@ -76,6 +76,21 @@ SYSTEM_SIGNALS: dict[str, tuple[str, tuple[str, ...]]] = {
     "velocity": ("output", ("velocity", "v")),
 }
 SSP_KEYS = ("fmu", "ports")  # what an SSP defines; a base config must not give them
+#: components of a closed rig (`vco-cosim export --ssp`), by their connectors: the
+#: controller takes the place of the system's acceleration output and command input, the
+#: disturbance source that of the disturbance input
+CLOSED_ROLES: dict[str, dict[str, tuple[str, str]]] = {
+    "controller": {"acceleration": ("output", "acceleration"), "u": ("input", "u")},
+    "disturbance": {"disturbance": ("input", "disturbance")},
+}
+CLOSED_SIGNATURES = {
+    "controller": {("acceleration", "input"), ("u", "output")},
+    "disturbance": {("disturbance", "output")},
+}
+#: the run settings annotation of a closed rig (DefaultExperiment)
+RUN_ANNOTATION = "org.vco-cosim.run"
+RUN_KEYS = {"step": float, "duration": float, "divergence_bound": float, "coupling": str}
+DISTURBANCE_MEMBER = "resources/disturbance.csv"
 
 
 @dataclass
@@ -152,6 +167,14 @@ def config_from_ssp(path: str | Path, base: dict[str, Any] | None = None) -> dic
         raise ConfigError(f"{name} is a rig FMU system; remove [structure] from the config")
     if "structure" in tables and "rig" in doc:
         raise ConfigError(f"{name} has a structure and an actuator; remove [rig] from the config")
+    for section in ("controller", "disturbance", "simulation"):
+        table = tables.pop(section, None)
+        if table is not None:
+            doc[section] = (
+                {**table, **doc.get(section, {})}
+                if section == "simulation"
+                else (doc.get(section) or table)
+            )
     for section, table in tables.items():
         given = doc.get(section, {})
         if not isinstance(given, dict):
@@ -197,7 +220,32 @@ def _load(src: _Source, xml: bytes, validate: bool) -> dict[str, Any]:
     system = root.find("ssd:System", NS)
     if system is None:
         raise src.err("no <ssd:System> element")
-    return _Rig(src, system).tables()
+    rig = _Rig(src, system)
+    tables = rig.tables()
+    if rig.closed:
+        tables.update(rig.closed_tables())
+        tables["simulation"] = _run_settings(src, root)
+    return tables
+
+
+def _run_settings(src: _Source, root: Any) -> dict[str, Any]:
+    """The ``[simulation]`` table a closed rig carries (its run annotation)."""
+    for a in root.findall("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation", NS):
+        if a.get("type") != RUN_ANNOTATION or len(a) == 0:
+            continue
+        out: dict[str, Any] = {}
+        for key, kind in RUN_KEYS.items():
+            value = a[0].get(key)
+            if value is None:
+                continue
+            try:
+                out[key] = kind(value)
+            except ValueError:
+                raise src.err(
+                    f"run annotation: {key}={value!r} is not valid", a.sourceline
+                ) from None
+        return out
+    return {}
 
 
 def _validate(src: _Source, root: Any) -> None:
@@ -252,9 +300,12 @@ class _Rig:
         self.system = system
         self.components: dict[str, Any] = {}
         self.connectors: dict[tuple[str | None, str], _Connector] = {}
+        #: controller / disturbance components of a closed rig: role -> element
+        self.closed: dict[str, Any] = {}
+        self._stand_ins: dict[str, _Connector] = {}
         self._read_components()
         self._read_connectors(None, system)
-        self.links = self._read_connections()
+        self.links = [self._open_link(link) for link in self._read_connections()]
 
     # reading
 
@@ -280,6 +331,7 @@ class _Rig:
                 raise self.src.err(f"component {name!r}: no source attribute", el.sourceline)
             self.components[name] = el
             self._read_connectors(name, el)
+        self._take_closed()
         if len(self.components) not in (1, 2):
             raise self.src.err(
                 f"system {self.system.get('name')!r}: {len(self.components)} "
@@ -287,6 +339,46 @@ class _Rig:
                 "FMU)",
                 self.system.sourceline,
             )
+
+    def _take_closed(self) -> None:
+        """Set the controller and disturbance components of a closed rig aside."""
+        for name in list(self.components):
+            mine = {(c.name, c.kind) for c in self.connectors.values() if c.element == name}
+            for role, signature in CLOSED_SIGNATURES.items():
+                if mine == signature and role not in self.closed:
+                    self.closed[role] = self.components.pop(name)
+                    break
+
+    def _open_link(self, link: tuple[_Connector, _Connector]) -> tuple[_Connector, _Connector]:
+        """A link to a closed-rig component as the link to the system signal it stands for."""
+        names = {el.get("name"): role for role, el in self.closed.items()}
+        return tuple(
+            self._system_stand_in(end, names[end.element]) if end.element in names else end
+            for end in link
+        )  # type: ignore[return-value]
+
+    def _system_stand_in(self, end: _Connector, role: str) -> _Connector:
+        kind, name = CLOSED_ROLES[role][end.name]
+        if name in self._stand_ins:
+            return self._stand_ins[name]
+        if (None, name) in self.connectors:
+            raise self.src.err(
+                f"system connector {name!r} and the {role} component both give the {name}",
+                self.connectors[(None, name)].line,
+            )
+        stand_in = _Connector(None, name, kind, end.unit, end.line)
+        self.connectors[(None, name)] = self._stand_ins[name] = stand_in
+        return stand_in
+
+    def closed_tables(self) -> dict[str, Any]:
+        """``[controller]`` (the controller FMU) and ``[disturbance]`` (its record)."""
+        out: dict[str, Any] = {}
+        if "controller" in self.closed:
+            out["controller"] = {"kind": "fmu", "fmu": str(self._fmu(self.closed["controller"]))}
+        if "disturbance" in self.closed:
+            fmu = self._fmu(self.closed["disturbance"])
+            out["disturbance"] = {"kind": "csv", "path": str(_disturbance_record(self.src, fmu))}
+        return out
 
     def _read_connectors(self, element: str | None, el: Any) -> None:
         for c in el.findall("ssd:Connectors/ssd:Connector", NS):
@@ -619,3 +711,23 @@ def _has_content(path: Path, digest: str) -> bool:
         return hashlib.sha256(path.read_bytes()).hexdigest() == digest
     except OSError:
         return False
+
+
+def _disturbance_record(src: _Source, fmu: Path) -> Path:
+    """The disturbance source FMU's record (resources/disturbance.csv), extracted beside it."""
+    try:
+        with zipfile.ZipFile(fmu) as zf:
+            data = zf.read(DISTURBANCE_MEMBER)
+    except (OSError, KeyError, zipfile.BadZipFile) as exc:
+        raise src.err(f"disturbance component: cannot read {DISTURBANCE_MEMBER} ({exc})") from None
+    target = fmu.with_name(f"{fmu.stem}.{hashlib.sha256(data).hexdigest()[:16]}.csv")
+    if not _has_content(target, hashlib.sha256(data).hexdigest()):
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".part")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+            os.replace(tmp, target)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    return target
