@@ -24,6 +24,7 @@ import scipy.linalg
 from vco_cosim.analysis.frf import close_loop_sampled
 from vco_cosim.control.base import controller_from_dict
 from vco_cosim.errors import ConfigError, VcoCosimError, plain
+from vco_cosim.report.artefacts import artefact_frame
 from vco_cosim.report.tables import Report, Section, Table
 from vco_cosim.tomlfile import file_problem
 from vco_cosim.vco import ActuatorParams, VCOParams, check_vco, design_plant
@@ -428,8 +429,16 @@ def results_section(folders: Sequence[str | Path]) -> Section:
                 )
             )
             found = True
+        artefacts = artefact_frame(folder)
+        if len(artefacts):
+            section.tables.append(
+                Table(f"r{i}_exported", f"{folder.name}: exported artefacts", artefacts)
+            )
+            found = True
         if not found:
-            raise ConfigError(f"{folder}: holds neither peaks.csv nor summary.json (--results)")
+            raise ConfigError(
+                f"{folder}: holds no peaks.csv, summary.json or exported artefact (--results)"
+            )
     return section
 
 
