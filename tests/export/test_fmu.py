@@ -42,6 +42,8 @@ CONTROLLERS = {
     "lqr": lambda: design_controller("lqr", {"Q": [1.0, 1.0, 1.5, 1.0], "R": 1e-4}, TS),
     "linear-order-9": lambda: _random_stable(9),
     "smc": lambda: design_controller("smc", {}, TS),
+    # windows of m = 200 samples: several SPSA iterations (three windows each) in the run
+    "adaptive-lqr": lambda: design_controller("adaptive-lqr", {"m": 200}, TS),
     "none": lambda: NoController(TS, {}),
 }
 
@@ -74,6 +76,8 @@ def test_fmu_equals_the_block(tmp_path, name, fmi):
     assert np.linalg.norm(got - want) <= RTOL * scale
     if name == "none":
         assert not got.any()
+    if name == "adaptive-lqr":  # the run crossed several SPSA iterations (gain updates)
+        assert len(controller.history) >= 3
 
 
 @pytest.mark.parametrize("fmi", ["2", "3"])
