@@ -99,6 +99,11 @@ COMMANDS: tuple[Command, ...] = (
     Command(
         "tune", "tune", "offline SPSA tuning of the VCO-based LQR with the RCO (thesis chapter 4)"
     ),
+    Command(
+        "export",
+        "export",
+        "export the controller as an FMU or C sources, or the whole rig as an SSP archive",
+    ),
 )
 
 DEFAULT_COMMAND = "demo"
