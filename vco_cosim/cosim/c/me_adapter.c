@@ -462,7 +462,9 @@ static int after_step(me_adapter *me, double t, double hs, double *t_new)
     memcpy(me->k[0], me->k[6], sizeof(double) * (size_t)me->nx);
     memcpy(me->z, me->z1, sizeof(double) * (size_t)me->nz);
     if (me->f.completed_integrator_step) {
-        if ((st = set_point(me, me->t, me->x))) return st;
+        /* the FMU already sits at (t1, x1): the step's last derivative (FSAL) and the
+         * indicators were evaluated there; only without either must it be told */
+        if (me->nx == 0 && me->nz == 0 && (st = set_point(me, me->t, me->x))) return st;
         CHECK(fmu_completed(me, &enter, &terminate), "CompletedIntegratorStep", me->t);
         if (terminate)
             return fail(me, ME_ERR_TERMINATED, me->t, "the FMU terminated the simulation at "
