@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import write_rig
+from export_helpers import write_rig
 from fmpy.validation import validate_fmu
 from lxml import etree
 
