@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-from export_helpers import write_rig
+from export_helpers import LQR, write_rig
 from fmpy.validation import validate_fmu
 from lxml import etree
 
@@ -61,9 +62,11 @@ def test_the_archive_has_the_layout_libcosim_reads(rig_toml, tmp_path):
     assert bound == {"structure", "actuator"}
 
 
-def test_run_of_the_archive_gives_the_record_of_the_toml_run(rig_toml, tmp_path):
-    archive = _export(rig_toml, tmp_path / "rig.ssp")
-    want = run_config(load_config(rig_toml)).data
+@pytest.mark.parametrize("kind", ["lqr", "smc", "none"])
+def test_run_of_the_archive_gives_the_record_of_the_toml_run(tmp_path, kind):
+    config = write_rig(tmp_path, kind, params=LQR if kind == "lqr" else "")
+    archive = _export(config, tmp_path / "rig.ssp")
+    want = run_config(load_config(config)).data
     got = run_config(load_config(archive)).data
     assert list(got.columns) == list(want.columns) and len(got) == len(want)
     for column in want.columns:
@@ -72,6 +75,17 @@ def test_run_of_the_archive_gives_the_record_of_the_toml_run(rig_toml, tmp_path)
         # the controller FMU equals the block to 1e-12 (test_fmu.py); the rest is the same
         # FMUs, parameters and disturbance samples (17 digits: exact)
         assert float(np.nanmax(np.abs(x - y))) <= 1e-9 * scale, column
+
+
+def test_vco_cosim_run_of_the_archive_summarises_as_the_toml_run(rig_toml, tmp_path):
+    archive = _export(rig_toml, tmp_path / "rig.ssp")
+    for source, out in ((rig_toml, "toml"), (archive, "ssp")):
+        assert main(["run", str(source), "--out", str(tmp_path / out)]) == 0
+    want = json.loads((tmp_path / "toml" / "summary.json").read_text())
+    got = json.loads((tmp_path / "ssp" / "summary.json").read_text())
+    assert got["steps"] == want["steps"]
+    for key in ("rms_acceleration", "rms_control"):
+        assert got[key] == pytest.approx(want[key], rel=1e-9)
 
 
 def test_an_archive_cannot_carry_sensor_noise(tmp_path, capsys):
