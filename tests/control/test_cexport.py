@@ -100,14 +100,18 @@ GUARDED = {"m": 500, "lower": -3.0, "upper": -0.9, "theta0": [-1.0] * 4, "a": 1e
 
 
 @needs_gcc
-@pytest.mark.parametrize("relative", [False, True])
-def test_adaptive_lqr_c_program_equals_python_with_the_guard(relative, tmp_path: Path) -> None:
-    controller = design_controller("adaptive-lqr", {**GUARDED, "relative": relative}, TS)
+@pytest.mark.parametrize(("relative", "a"), [(False, 1e3), (False, 10.0), (True, 0.2)])
+def test_adaptive_lqr_c_program_equals_python_with_the_guard(relative, a, tmp_path) -> None:
+    """Steps mostly saturated at d (a = 1e3), mostly not (a = 10; relative, a = 0.2)."""
+    params = {**GUARDED, "relative": relative, "a": a}
+    controller = design_controller("adaptive-lqr", params, TS)
     y = acceleration()
     u_py = python_commands(controller, y)
     history = controller.history
     assert len(history) == N_STEPS // (2 * GUARDED["m"])
     assert history["guard_rejected"].any() and not history["guard_rejected"].all()
+    steps = history[[f"grad_{i}" for i in range(4)]].abs().to_numpy() * a
+    assert (steps < GUARDED["d"]).any()  # some updates are not saturated
     assert relative_error(c_commands(controller, y, tmp_path), u_py) <= REL_TOL
 
 
