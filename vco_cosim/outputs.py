@@ -518,12 +518,13 @@ def check_file(
     overwrite: bool,
     example: str,
     suffixes: tuple[str, ...] = (),
+    option: str = "--out",
 ) -> Path:
     """The resolved path of a file output; OutputError for a folder, a wrong suffix, an input
     of the command, or (without ``overwrite``) a file vco-cosim did not write."""
     raw = os.fspath(out)
-    shown = f"--out {raw}"
-    target = resolve_target(out)
+    shown = f"{option} {raw}"
+    target = resolve_target(out, option)
     if raw.endswith(("/", os.sep)) or target.is_dir():
         raise OutputError(f"{shown}: is a folder; give a file name, e.g. {Path(raw) / example}")
     if suffixes and target.suffix.lower() not in suffixes:
@@ -548,11 +549,12 @@ def output_file(
     overwrite: bool = False,
     example: str = "output",
     suffixes: tuple[str, ...] = (),
+    option: str = "--out",
 ) -> Iterator[Path]:
     """Check ``out`` (:func:`check_file`), create its temporary sibling at once and yield it;
     on success it replaces ``out`` (mode 666 less the umask), on any error it is removed."""
-    shown = f"--out {os.fspath(out)}"
-    target = check_file(out, inputs, overwrite, example, suffixes)
+    shown = f"{option} {os.fspath(out)}"
+    target = check_file(out, inputs, overwrite, example, suffixes, option)
     created = make_parents(target, shown)
     try:
         fd, name = tempfile.mkstemp(

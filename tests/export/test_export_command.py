@@ -38,6 +38,7 @@ def test_export_fmu_refuses_a_foreign_file(controller_json, tmp_path, capsys):
     assert main(["export", str(controller_json), "--fmu", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not written by vco-cosim" in err[0]
+    assert f"--fmu {out}:" in err[0]  # the option as given
     assert out.read_bytes() == b"PK\x03\x04 not ours"
 
 

@@ -55,6 +55,7 @@ def _export_fmu(args: argparse.Namespace) -> int:
         overwrite=overwrite_allowed(args),
         example="controller.fmu",
         suffixes=(".fmu",),
+        option="--fmu",
     ) as tmp:
         tmp.write_bytes(marked(controller_fmu_bytes(controller, args.fmi), NAME))
     print(f"{args.source}: {controller.kind} controller, Ts = {controller.sample_time:g} s")

@@ -258,6 +258,7 @@ def export_ssp(args: argparse.Namespace, command: str) -> int:
         overwrite=overwrite_allowed(args),
         example="rig.ssp",
         suffixes=(".ssp",),
+        option="--ssp",
     ) as tmp:
         data = call_isolated(rig_archive, cfg, **isolation_options(cfg))
         tmp.write_bytes(marked(data, command))
