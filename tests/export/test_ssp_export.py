@@ -115,3 +115,13 @@ def test_libcosim_runs_the_archive_within_2_percent_of_vco_cosim(tmp_path):
     # Jacobi coupling (u_k reaches the actuator a step later) and a held disturbance move the
     # loop's gain by far less than the 2 % the brief allows (the record is 10^4 samples)
     assert abs(_rms(theirs) / _rms(ours) - 1.0) <= 0.02
+
+
+def test_an_archive_takes_fmi_2_co_simulation_fmus_only(fmus):
+    from vco_cosim.errors import ConfigError
+    from vco_cosim.export.ssp import check_engine_fmu
+
+    check_engine_fmu(fmus / "sdof.fmu", "structure")  # the library's: FMI 2.0 CS
+    fmi3 = Path(__file__).parent / "data" / "Dahlquist3.fmu"  # Reference FMUs (BSD)
+    with pytest.raises(ConfigError, match=r"\[structure\] .*FMI 3\.0"):
+        check_engine_fmu(fmi3, "structure")

@@ -80,6 +80,18 @@ def check_exportable(cfg: Any) -> None:
         )
 
 
+def check_engine_fmu(path: Any, section: str) -> None:
+    """ConfigError unless ``path`` is an FMI 2.0 Co-Simulation FMU (what libcosim runs)."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(path))
+    if md.fmiVersion != "2.0" or md.coSimulation is None:
+        raise ConfigError(
+            f"[{section}] {path}: FMI {md.fmiVersion} without FMI 2.0 Co-Simulation; an SSP rig "
+            "for other engines needs FMI 2.0 CS FMUs"
+        )
+
+
 def rig_parts(cfg: Any) -> RigParts:
     """Design the controller and collect the rig's FMUs (run in the isolated worker)."""
     import numpy as np
@@ -105,9 +117,12 @@ def rig_parts(cfg: Any) -> RigParts:
     n = steps_of(cfg.duration, cfg.step)
     d_rng, _ = rng_streams(cfg.seed)
     samples = DisturbanceStream(cfg.disturbance, n, cfg.step, d_rng, cfg.band).window(0, n)
+    paths = {s: _resolve(cfg, getattr(cfg, s)).path for s in ("structure", "actuator")}
+    for section, path in paths.items():
+        check_engine_fmu(path, section)
     fmus = {
-        "structure": _resolve(cfg, cfg.structure).path.read_bytes(),
-        "actuator": _resolve(cfg, cfg.actuator).path.read_bytes(),
+        "structure": paths["structure"].read_bytes(),
+        "actuator": paths["actuator"].read_bytes(),
         "controller": controller_fmu_bytes(controller, "2"),
         "disturbance": disturbance_fmu_bytes(np.asarray(samples), cfg.step),
     }
