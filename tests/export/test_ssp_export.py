@@ -62,9 +62,10 @@ def test_the_archive_has_the_layout_libcosim_reads(rig_toml, tmp_path):
     assert bound == {"structure", "actuator"}
 
 
-@pytest.mark.parametrize("kind", ["lqr", "smc", "none"])
+@pytest.mark.parametrize("kind", ["lqr", "smc", "adaptive-lqr", "none"])
 def test_run_of_the_archive_gives_the_record_of_the_toml_run(tmp_path, kind):
-    config = write_rig(tmp_path, kind, params=LQR if kind == "lqr" else "")
+    params = {"lqr": LQR, "adaptive-lqr": "m = 200"}.get(kind, "")
+    config = write_rig(tmp_path, kind, params=params)
     archive = _export(config, tmp_path / "rig.ssp")
     want = run_config(load_config(config)).data
     got = run_config(load_config(archive)).data
