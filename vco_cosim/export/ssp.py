@@ -105,7 +105,7 @@ def rig_parts(cfg: Any) -> RigParts:
 
     check_exportable(cfg)
     with build_rig(cfg) as rig:
-        controller = exportable(design_from_config(cfg, rig), cfg.step)
+        controller = design_from_config(cfg, rig)
         ports = {
             "structure": {r: v.name for r, v in rig.structure_ports.variables.items()},
             "actuator": {r: v.name for r, v in rig.actuator_ports.variables.items()},
@@ -127,17 +127,6 @@ def rig_parts(cfg: Any) -> RigParts:
         "disturbance": disturbance_fmu_bytes(np.asarray(samples), cfg.step),
     }
     return RigParts(fmus, ports, parameters, cfg.step, cfg.duration, cfg.coupling)
-
-
-def exportable(controller: Any, step: float) -> Any:
-    """The run's controller as the C kernel takes it (the null controller: kind "none")."""
-    if hasattr(controller, "to_dict") or hasattr(controller, "A"):
-        return controller
-    if getattr(controller, "kind", None) in (None, "none") and not hasattr(controller, "inner"):
-        from vco_cosim.control.base import NoController
-
-        return NoController(step, {})
-    return controller
 
 
 # --- the SSD ---------------------------------------------------------------------------------
@@ -186,9 +175,9 @@ def _component(component: str, parts: RigParts) -> str:
     )
 
 
-def _end(component: str, port: str, parts: RigParts) -> str:
-    name = parts.ports[component][port] if component in parts.ports else port
-    return f"{component}", name
+def _end(component: str, port: str, parts: RigParts) -> tuple[str, str]:
+    """(component, connector): a port role of an FMU as its variable, else the name itself."""
+    return component, parts.ports[component][port] if component in parts.ports else port
 
 
 def _connections(parts: RigParts) -> str:
