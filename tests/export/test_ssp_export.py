@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import write_rig
+from export_helpers import LQR, write_rig
 from fmpy.validation import validate_fmu
 from lxml import etree
 
@@ -61,9 +62,12 @@ def test_the_archive_has_the_layout_libcosim_reads(rig_toml, tmp_path):
     assert bound == {"structure", "actuator"}
 
 
-def test_run_of_the_archive_gives_the_record_of_the_toml_run(rig_toml, tmp_path):
-    archive = _export(rig_toml, tmp_path / "rig.ssp")
-    want = run_config(load_config(rig_toml)).data
+@pytest.mark.parametrize("kind", ["lqr", "smc", "adaptive-lqr", "none"])
+def test_run_of_the_archive_gives_the_record_of_the_toml_run(tmp_path, kind):
+    params = {"lqr": LQR, "adaptive-lqr": "m = 200"}.get(kind, "")
+    config = write_rig(tmp_path, kind, params=params)
+    archive = _export(config, tmp_path / "rig.ssp")
+    want = run_config(load_config(config)).data
     got = run_config(load_config(archive)).data
     assert list(got.columns) == list(want.columns) and len(got) == len(want)
     for column in want.columns:
@@ -72,6 +76,17 @@ def test_run_of_the_archive_gives_the_record_of_the_toml_run(rig_toml, tmp_path)
         # the controller FMU equals the block to 1e-12 (test_fmu.py); the rest is the same
         # FMUs, parameters and disturbance samples (17 digits: exact)
         assert float(np.nanmax(np.abs(x - y))) <= 1e-9 * scale, column
+
+
+def test_vco_cosim_run_of_the_archive_summarises_as_the_toml_run(rig_toml, tmp_path):
+    archive = _export(rig_toml, tmp_path / "rig.ssp")
+    for source, out in ((rig_toml, "toml"), (archive, "ssp")):
+        assert main(["run", str(source), "--out", str(tmp_path / out)]) == 0
+    want = json.loads((tmp_path / "toml" / "summary.json").read_text())
+    got = json.loads((tmp_path / "ssp" / "summary.json").read_text())
+    assert got["steps"] == want["steps"]
+    for key in ("rms_acceleration", "rms_control"):
+        assert got[key] == pytest.approx(want[key], rel=1e-9)
 
 
 def test_an_archive_cannot_carry_sensor_noise(tmp_path, capsys):
@@ -101,3 +116,13 @@ def test_libcosim_runs_the_archive_within_2_percent_of_vco_cosim(tmp_path):
     # Jacobi coupling (u_k reaches the actuator a step later) and a held disturbance move the
     # loop's gain by far less than the 2 % the brief allows (the record is 10^4 samples)
     assert abs(_rms(theirs) / _rms(ours) - 1.0) <= 0.02
+
+
+def test_an_archive_takes_fmi_2_co_simulation_fmus_only(fmus):
+    from vco_cosim.errors import ConfigError
+    from vco_cosim.export.ssp import check_engine_fmu
+
+    check_engine_fmu(fmus / "sdof.fmu", "structure")  # the library's: FMI 2.0 CS
+    fmi3 = Path(__file__).parent / "data" / "Dahlquist3.fmu"  # Reference FMUs (BSD)
+    with pytest.raises(ConfigError, match=r"\[structure\] .*FMI 3\.0"):
+        check_engine_fmu(fmi3, "structure")

@@ -80,6 +80,18 @@ def check_exportable(cfg: Any) -> None:
         )
 
 
+def check_engine_fmu(path: Any, section: str) -> None:
+    """ConfigError unless ``path`` is an FMI 2.0 Co-Simulation FMU (what libcosim runs)."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(path))
+    if md.fmiVersion != "2.0" or md.coSimulation is None:
+        raise ConfigError(
+            f"[{section}] {path}: FMI {md.fmiVersion} without FMI 2.0 Co-Simulation; an SSP rig "
+            "for other engines needs FMI 2.0 CS FMUs"
+        )
+
+
 def rig_parts(cfg: Any) -> RigParts:
     """Design the controller and collect the rig's FMUs (run in the isolated worker)."""
     import numpy as np
@@ -93,7 +105,7 @@ def rig_parts(cfg: Any) -> RigParts:
 
     check_exportable(cfg)
     with build_rig(cfg) as rig:
-        controller = exportable(design_from_config(cfg, rig), cfg.step)
+        controller = design_from_config(cfg, rig)
         ports = {
             "structure": {r: v.name for r, v in rig.structure_ports.variables.items()},
             "actuator": {r: v.name for r, v in rig.actuator_ports.variables.items()},
@@ -105,24 +117,16 @@ def rig_parts(cfg: Any) -> RigParts:
     n = steps_of(cfg.duration, cfg.step)
     d_rng, _ = rng_streams(cfg.seed)
     samples = DisturbanceStream(cfg.disturbance, n, cfg.step, d_rng, cfg.band).window(0, n)
+    paths = {s: _resolve(cfg, getattr(cfg, s)).path for s in ("structure", "actuator")}
+    for section, path in paths.items():
+        check_engine_fmu(path, section)
     fmus = {
-        "structure": _resolve(cfg, cfg.structure).path.read_bytes(),
-        "actuator": _resolve(cfg, cfg.actuator).path.read_bytes(),
+        "structure": paths["structure"].read_bytes(),
+        "actuator": paths["actuator"].read_bytes(),
         "controller": controller_fmu_bytes(controller, "2"),
         "disturbance": disturbance_fmu_bytes(np.asarray(samples), cfg.step),
     }
     return RigParts(fmus, ports, parameters, cfg.step, cfg.duration, cfg.coupling)
-
-
-def exportable(controller: Any, step: float) -> Any:
-    """The run's controller as the C kernel takes it (the null controller: kind "none")."""
-    if hasattr(controller, "to_dict") or hasattr(controller, "A"):
-        return controller
-    if getattr(controller, "kind", None) in (None, "none") and not hasattr(controller, "inner"):
-        from vco_cosim.control.base import NoController
-
-        return NoController(step, {})
-    return controller
 
 
 # --- the SSD ---------------------------------------------------------------------------------
@@ -171,9 +175,9 @@ def _component(component: str, parts: RigParts) -> str:
     )
 
 
-def _end(component: str, port: str, parts: RigParts) -> str:
-    name = parts.ports[component][port] if component in parts.ports else port
-    return f"{component}", name
+def _end(component: str, port: str, parts: RigParts) -> tuple[str, str]:
+    """(component, connector): a port role of an FMU as its variable, else the name itself."""
+    return component, parts.ports[component][port] if component in parts.ports else port
 
 
 def _connections(parts: RigParts) -> str:
@@ -258,6 +262,7 @@ def export_ssp(args: argparse.Namespace, command: str) -> int:
         overwrite=overwrite_allowed(args),
         example="rig.ssp",
         suffixes=(".ssp",),
+        option="--ssp",
     ) as tmp:
         data = call_isolated(rig_archive, cfg, **isolation_options(cfg))
         tmp.write_bytes(marked(data, command))
