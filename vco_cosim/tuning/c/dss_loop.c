@@ -16,8 +16,10 @@
 
 #define NMAX 64
 
-int dss_loop(long n, long nx, long ny, const double *At, const double *B, const double *Ct,
-             const double *D, double *x, const double *d, const double *noise, double *y,
+int dss_loop(long n, long nx, long ny, const double *restrict At, const double *restrict B,
+             const double *restrict Ct,
+             const double *restrict D, double *restrict x, const double *restrict d,
+             const double *restrict noise, double *restrict y,
              double bound, long row, long *k_stop) {
     double xn[NMAX];
     long k, i, j;
