@@ -167,7 +167,7 @@ def test_errors_reach_the_shell_without_traceback(vendor_fmus, tmp_path) -> None
 
 
 def test_bench_json_reports_both_loops(fmus, capsys) -> None:
-    assert main(["bench", "--json", "--duration", "0.02"]) == 0
+    assert main(["bench", "--json", "--duration", "0.02", "--variant-wall", "0"]) == 0
     r = json.loads(capsys.readouterr().out)
     for key in ("rtf", "naive_rtf", "speedup", "steps_per_s", "naive_steps_per_s"):
         assert r[key] > 0
