@@ -132,7 +132,7 @@ def test_bad_port_map_is_one_line(vendor_fmus, tmp_path, capsys, force, message)
 
 def test_step_the_fmu_cannot_take_exits_cleanly(fmus, tmp_path, capsys) -> None:
     body = rco(0.05, controller='kind = "none"', extra="divergence_bound = 1e300")
-    body = body.replace('preset = "rco"', 'preset = "rco"\nparameters = { k = 1e30 }')
+    body = body.replace('preset = "rco"', 'preset = "rco"\nparameters = { k = 1e80 }')
     out = tmp_path / "out"
     assert main(["run", str(write(tmp_path, body)), "--out", str(out)]) == 2
     err = capsys.readouterr().err

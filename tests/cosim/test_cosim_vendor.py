@@ -135,8 +135,8 @@ def test_me_only_fmu_cannot_be_forced_to_cs(vendor_fmus) -> None:
 
 
 def test_step_the_fmu_cannot_take_is_a_simulation_error(vendor_fmus) -> None:
-    # a stiffness the RK4 of the FMU cannot integrate at this step: its doStep fails
-    cfg = vendor_config(vendor_fmus["cs"], parameters={"frame.k": 1e30})
+    # a stiffness the FMU cannot step (RK4 diverges; the exact step map is refused)
+    cfg = vendor_config(vendor_fmus["cs"], parameters={"frame.k": 1e80})
     cfg.divergence_bound = float("inf")
     with build_rig(cfg) as rig, pytest.raises(SimulationError) as exc:
         simulate(rig, None)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
 from scipy.integrate import solve_ivp
 from test_fmu_validation import C, K, M, open_fmu, sdof_step_response
 
@@ -161,3 +162,14 @@ def test_library_variant_dir_builds_once_into_the_user_cache(
     assert [p.name for p in folder.parent.iterdir()] == [folder.name]  # no staging left
     with pytest.raises(BuildError, match="stepping must be one of"):
         library_variant_dir("euler")
+
+
+def test_stiffness_beyond_rk4_is_stepped_and_an_extreme_one_refused(built: Path, open_fmu) -> None:
+    """k = 1e30 (w h ~ 5e10: RK4 diverges) stays bounded by the static bound 2 F / k;
+    k = 1e80 is beyond what the scaling and squaring resolves: one clear error."""
+    stiff = _step_run(open_fmu(built / "sdof.fmu"), 50, k=1e30)
+    assert np.all(np.isfinite(stiff["x"])) and np.max(np.abs(stiff["x"])) <= 2.0 / 1e30
+    f = open_fmu(built / "sdof.fmu")
+    f.start(k=1e80)
+    with pytest.raises(FMICallException, match="fmi2DoStep"):
+        f.fmu.doStep(0.0, H)

@@ -5,7 +5,8 @@
  * Accuracy: after balancing (exact powers of two) the matrix is scaled by 2^-s to a
  * 1-norm theta <= 1/2, where the Taylor remainder of order 16 is below
  * theta^17 / 17! * e^theta < 3e-20, far under double rounding; the s squarings then
- * dominate the error (about s * 1e-16 relative).
+ * dominate the error (about s * 1e-16 relative). A matrix whose balanced norm needs more
+ * than MAX_SQUARINGS squarings (stiffness far beyond any physical model) is refused.
  */
 #include <math.h>
 #include <string.h>
@@ -14,7 +15,7 @@
 
 #define TAYLOR_ORDER 16
 #define THETA_MAX 0.5
-#define MAX_SQUARINGS 200
+#define MAX_SQUARINGS 100 /* ||M h|| <= 2^99 ~ 6e29 after balancing */
 
 static void matmul(int n, const double *a, const double *b, double *out) {
     int i, j, k;
@@ -80,9 +81,9 @@ int vco_expm(int n, double *a, double *e, double *w, double *d) {
     balance(n, a, d);
     theta = norm1(n, a);
     if (!isfinite(theta)) return 1;
-    while (theta > THETA_MAX && s < MAX_SQUARINGS) {
+    while (theta > THETA_MAX) {
+        if (++s > MAX_SQUARINGS) return 1; /* beyond what the squarings can resolve */
         theta /= 2.0;
-        s++;
     }
     for (i = 0; i < n * n; i++) a[i] = ldexp(a[i], -s);
     /* Horner: e = I + a (I + a/2 (I + ... (I + a/16))) */

@@ -31,7 +31,7 @@ typedef struct {
 } StepMapCache;
 
 /* exp(a) of the n x n row-major matrix a (destroyed) into e; w: n*n scratch, d: n scratch.
- * Returns 0, or 1 when a is not finite. */
+ * Returns 0, or 1 when a is not finite or too large (balanced 1-norm > 2^99). */
 int vco_expm(int n, double *a, double *e, double *w, double *d);
 
 /* x <- Phi x + G0 w0 + G1 w1 for the top rows "map" (nx x na) of exp(M). */

@@ -130,16 +130,21 @@ static int augmented_matrix(VcoCore *core, double h, double *m) {
     return 0;
 }
 
-/* The cached map (top rows of exp(M h)) for step h, computed on first use. */
-static const double *step_map(VcoCore *core, double h) {
+/* The cached map (top rows of exp(M h)) for step h, computed on first use; NULL with
+ * *status 1 (evaluation failed) or 3 (the map is not finite: A, B or c are not). */
+static const double *step_map(VcoCore *core, double h, int *status) {
     StepMapCache *c = &core->maps;
     double *a = c->work[0], *e = c->work[1];
-    int k;
+    int k, i;
     for (k = 0; k < c->count; k++)
         if (c->h[k] == h) return c->map[k];
     k = c->next;
+    *status = 1;
     if (augmented_matrix(core, h, a)) return NULL;
+    *status = 3;
     if (vco_expm(VCO_NA, a, e, c->work[2], c->scale)) return NULL;
+    for (i = 0; i < VCO_NX * VCO_NA; i++)
+        if (!isfinite(e[i])) return NULL;
     memcpy(c->map[k], e, sizeof(double) * VCO_NX * VCO_NA);
     c->h[k] = h;
     c->next = (k + 1) % VCO_NMAPS;
@@ -155,10 +160,10 @@ void vco_invalidate_maps(VcoCore *core) {
 /* x(t0 + h) by the exact discretisation for the held or ramped input (exact_step.h). */
 static int advance(VcoCore *core, double t0, double h) {
     double w0[VCO_NW], w1[VCO_NW];
-    const double *map = step_map(core, h);
-    int i;
+    int i, status = 0;
+    const double *map = step_map(core, h, &status);
     (void)t0;
-    if (map == NULL) return 1;
+    if (map == NULL) return status;
     for (i = 0; i < VCO_NU; i++) {
         w0[i] = core->s.r[OFF_U + i];
         w1[i] = core->s.udot[i];
@@ -201,8 +206,8 @@ static int advance(VcoCore *core, double t0, double h) {
 
 int vco_do_step(VcoCore *core, double t0, double h, int *bad_state) {
     double *x = core->s.r + OFF_X, *u0 = core->s.r + OFF_U, *udot = core->s.udot;
-    int i;
-    if (advance(core, t0, h)) return 1;
+    int i, status = advance(core, t0, h);
+    if (status) return status;
     for (i = 0; i < VCO_NX; i++) {
         if (!isfinite(x[i])) {
             core->s.mode = MODE_ERROR;

@@ -95,7 +95,7 @@ int vco_update(VcoCore *core);
 int vco_directional(VcoCore *core, const double *dx, const double *du, double *dxdot,
                     double *dz);
 /* One CS step [t0, t0 + h], h > 0: 0 done, 1 evaluation failed, 2 a state is not finite
- * (mode is then MODE_ERROR; *bad_state names it). */
+ * (mode is then MODE_ERROR; *bad_state names it), 3 the exact step map is not finite. */
 int vco_do_step(VcoCore *core, double t0, double h, int *bad_state);
 
 #endif

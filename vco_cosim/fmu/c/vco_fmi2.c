@@ -448,6 +448,9 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
         return fail(inst, "fmi2DoStep", "evaluation failed at t=%g", t0);
     case 2:
         return fail(inst, "fmi2DoStep", "state %d is not finite at t=%g (diverged)", bad, t0 + h);
+    case 3:
+        return fail(inst, "fmi2DoStep",
+                    "the exact step map over h=%g is not finite or the model too stiff", h);
     default:
         break;
     }

@@ -698,6 +698,9 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
         return fail(inst, "fmi3DoStep", "evaluation failed at t=%g", t0);
     case 2:
         return fail(inst, "fmi3DoStep", "state %d is not finite at t=%g (diverged)", bad, t0 + h);
+    case 3:
+        return fail(inst, "fmi3DoStep",
+                    "the exact step map over h=%g is not finite or the model too stiff", h);
     default:
         break;
     }
