@@ -228,3 +228,36 @@ def test_coarse_internal_step_warns_for_cs() -> None:
     with pytest.warns(RuntimeWarning, match=r"StateSpace.fmu steps internally by 1(\.0)? s"):
         rig = build_rig(config(structure))
     rig.close()
+
+
+def test_fmi3_calls_are_marked_on_the_breadcrumb() -> None:
+    from vco_cosim.cosim import breadcrumb
+
+    crumb = breadcrumb.active()
+    with Fmi3CoSimSlave(STATE_SPACE, "structure") as slave:
+        slave.initialize(0.0)
+        before = crumb.progress()[0]
+        slave.do_step(0.0, 0.5)
+        where = crumb.where()
+        assert crumb.progress()[0] > before
+        assert (where.label, where.call, where.in_call) == (
+            "StateSpace.fmu (structure)",
+            "fmi3DoStep",
+            False,
+        )
+        assert where.t == 0.5
+        library, address = slave.fmi_binary()
+        assert address != 0 and hasattr(library, "fmi3DoStep")
+        assert slave.fmi_handles() is None  # the compiled loop falls back to Python
+
+
+def test_every_fmi_slave_gives_its_binary(fmus) -> None:
+    from vco_cosim.cosim.slaves import CoSimSlave, ModelExchangeSlave
+
+    for cls, function in ((CoSimSlave, "fmi2DoStep"), (ModelExchangeSlave, "fmi2SetTime")):
+        with cls(fmus / "sdof.fmu", "structure") as slave:
+            library, address = slave.fmi_binary()
+            assert address != 0 and hasattr(library, function)
+    with Fmi3ModelExchangeSlave(STATE_SPACE, "structure") as slave:
+        library, address = slave.fmi_binary()
+        assert address != 0 and hasattr(library, "fmi3SetTime")
