@@ -261,3 +261,11 @@ def test_every_fmi_slave_gives_its_binary(fmus) -> None:
     with Fmi3ModelExchangeSlave(STATE_SPACE, "structure") as slave:
         library, address = slave.fmi_binary()
         assert address != 0 and hasattr(library, "fmi3SetTime")
+
+
+def test_a_second_run_of_the_same_rig_repeats_the_first() -> None:
+    cfg = config(state_space_structure(), duration=0.005)
+    with build_rig(cfg) as rig:
+        first = simulate(rig, None).data["acceleration"].to_numpy()
+        second = simulate(rig, None).data["acceleration"].to_numpy()
+    assert np.array_equal(first, second) and np.any(first != 0.0)

@@ -580,6 +580,11 @@ class Fmi3ModelExchangeSlave(_Fmi3Slave):
         tol = 1e-9 * max(h, 1e-300)
         self._solver.reset(t)
         while t < t_end - tol:
+            if self._next_event <= t + tol:  # a time event due now (e.g. at the start)
+                self._handle_event(t)
+                if self._next_event <= t + tol:
+                    self._next_event = math.inf  # the FMU did not move it on
+                continue
             t_stop = min(t_end, self._next_event)
             state_event, t = self._integrate(t, t_stop)
             self._set_time(t)
