@@ -156,11 +156,30 @@ def test_wrong_array_parameter_shape_names_the_key() -> None:
         build_rig(config(structure))
 
 
-def test_integer_parameter_is_refused() -> None:
+def test_structural_parameter_must_be_a_whole_number() -> None:
     structure = state_space_structure()
-    structure["parameters"]["n"] = 2.0
-    with pytest.raises(ConfigError, match=r"parameters\] n: 'n' is UInt64, not Real/Float64"):
+    structure["parameters"]["n"] = 2.5
+    with pytest.raises(ConfigError, match=r"parameters\] n: structural parameter 'n' must be"):
         build_rig(config(structure))
+
+
+def test_array_shapes_follow_a_structural_parameter_set_by_the_user() -> None:
+    """n = 2 (a UInt64 structural parameter) resizes A, B, x; the ports' ranges follow."""
+    with Fmi3CoSimSlave(STATE_SPACE, "structure") as slave:
+        slave.resolve_structure({"n": 2})
+        assert slave.variables["A"].shape == (2, 2)
+        assert slave.variables["B"].shape == (2, 3)
+        assert slave.variables["x"].shape == (2,)
+
+
+def test_a_real_parameter_of_another_type_is_refused() -> None:
+    from vco_cosim.cosim.rig import _check_parameters
+
+    with Fmi3CoSimSlave(REF3 / "Feedthrough.fmu", "structure") as slave:
+        cfg = config(state_space_structure())
+        for name, kind in (("Int32_input", "Int32"), ("Float32_continuous_input", "Float32")):
+            with pytest.raises(ConfigError, match=f"'{name}' is {kind}, not Real/Float64"):
+                _check_parameters(cfg, "structure", slave, {name: 1.0})
 
 
 def test_setting_one_element_keeps_the_others() -> None:

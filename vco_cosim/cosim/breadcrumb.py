@@ -89,6 +89,16 @@ CALLS: tuple[str, ...] = (
     "fmi3GetNumberOfContinuousStates",
     "fmi3GetNumberOfEventIndicators",
     "fmi3GetDirectionalDerivative",
+    "fmi3EnterConfigurationMode",
+    "fmi3ExitConfigurationMode",
+    "fmi3SetInt8",
+    "fmi3SetUInt8",
+    "fmi3SetInt16",
+    "fmi3SetUInt16",
+    "fmi3SetInt32",
+    "fmi3SetUInt32",
+    "fmi3SetInt64",
+    "fmi3SetUInt64",
 )
 CALL_ID = {name: i for i, name in enumerate(CALLS)}
 SIZE = 8192

@@ -233,6 +233,9 @@ def _check_parameters(cfg: RigConfig, section: str, slave: Slave, params: dict) 
         var = slave.variables.get(name)
         if var is None:
             raise ConfigError(f"{where} {name}: parameter '{name}' not found in {slave.source}")
+        if var.causality == "structuralParameter":
+            _check_structural(where, name, var, value)
+            continue
         if var.type not in REAL_TYPES:
             raise ConfigError(f"{where} {name}: '{name}' is {var.type}, not Real/Float64")
         settable = var.causality == "parameter" and var.variability in ("fixed", "tunable")
@@ -250,6 +253,19 @@ def _check_parameters(cfg: RigConfig, section: str, slave: Slave, params: dict) 
             continue
         if looks_like_mass(name, var.unit) and value <= 0:
             raise ConfigError(f"{where} {name}: a mass must be > 0, got {plain(value)}")
+
+
+def _check_structural(where: str, name: str, var: Any, value: Any) -> None:
+    """An FMI 3.0 structural parameter (an array size): a whole number >= 0."""
+    from vco_cosim.cosim.slaves_fmi3 import INTEGER_TYPES
+
+    if var.type not in INTEGER_TYPES:
+        raise ConfigError(f"{where} {name}: '{name}' is {var.type}, not an integer size")
+    if isinstance(value, list) or float(value) != int(value) or value < 0:
+        raise ConfigError(
+            f"{where} {name}: structural parameter '{name}' must be a whole number >= 0, "
+            f"got {plain(value)}"
+        )
 
 
 def shape_problem(value: Any, shape: tuple[int, ...]) -> str:
@@ -363,6 +379,19 @@ def _settings(cfg: RigConfig) -> dict[str, Any]:
     )
 
 
+def _resolve_structure(cfg: RigConfig, section: str, slave: Slave, params: dict) -> None:
+    """FMI 3.0: array shapes from the structural parameters set in the config."""
+    resolve = getattr(slave, "resolve_structure", None)
+    if resolve is None:
+        return
+    where = f"{cfg.source}: [{section}.parameters]"
+    for name, value in params.items():
+        var = slave.variables.get(name)
+        if var is not None and var.causality == "structuralParameter":
+            _check_structural(where, name, var, value)
+    resolve(params)
+
+
 def _build(cfg: RigConfig, slaves: list[Slave]) -> Rig:
     main_spec = cfg.rig if cfg.rig is not None else cfg.structure
     assert main_spec is not None
@@ -374,6 +403,7 @@ def _build(cfg: RigConfig, slaves: list[Slave]) -> Rig:
         )
     s = _open_slave(cfg, main_spec, main.path, "structure" if main.role == "structure" else "rig")
     slaves.append(s)
+    _resolve_structure(cfg, main_spec.section, s, main.parameters)
     s_ports = bind_ports(
         main.role,
         main.ports,
@@ -400,6 +430,7 @@ def _build(cfg: RigConfig, slaves: list[Slave]) -> Rig:
         )
     a = _open_slave(cfg, cfg.actuator, act.path, "actuator")
     slaves.append(a)
+    _resolve_structure(cfg, "actuator", a, act.parameters)
     a_ports = bind_ports(
         "actuator",
         act.ports,

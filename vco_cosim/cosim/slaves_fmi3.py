@@ -48,10 +48,28 @@ def split_vr(code: int) -> tuple[int, int | None]:
     return code & 0xFFFFFFFF, (index - 1 if index else None)
 
 
-def _dimension_size(dim: Any, by_vr: dict[int, Any]) -> int | None:
-    """Size of one <Dimension>: its start, or its structural parameter's start."""
+#: ctypes of the FMI 3.0 integer types a structural parameter may have
+INTEGER_TYPES = {
+    "Int8": ctypes.c_int8,
+    "UInt8": ctypes.c_uint8,
+    "Int16": ctypes.c_int16,
+    "UInt16": ctypes.c_uint16,
+    "Int32": ctypes.c_int32,
+    "UInt32": ctypes.c_uint32,
+    "Int64": ctypes.c_int64,
+    "UInt64": ctypes.c_uint64,
+}
+
+
+def _dimension_size(
+    dim: Any, by_vr: dict[int, Any], structure: dict[int, int] | None = None
+) -> int | None:
+    """Size of one <Dimension>: its start, or its structural parameter's value (as set
+    in ``structure``, by value reference, else its start)."""
     if dim.start not in (None, ""):
         return int(dim.start)
+    if structure and dim.valueReference in structure:
+        return structure[dim.valueReference]
     var = dim.variable or by_vr.get(dim.valueReference)
     if var is None or var.start in (None, ""):
         return None
@@ -71,19 +89,22 @@ def dimension_labels(v: Any, by_vr: dict[int, Any]) -> list[str]:
     return labels
 
 
-def shape_of(v: Any, by_vr: dict[int, Any]) -> tuple[int, ...]:
+def shape_of(
+    v: Any, by_vr: dict[int, Any], structure: dict[int, int] | None = None
+) -> tuple[int, ...]:
     """Resolved shape of an FMI 3 variable (() for a scalar); FmuError if unresolvable."""
     shape = []
     for dim in v.dimensions:
-        size = _dimension_size(dim, by_vr)
+        size = _dimension_size(dim, by_vr, structure)
         if size is None:
             raise FmuError(f"variable '{v.name}': dimension size is not known")
         shape.append(size)
     return tuple(shape)
 
 
-def variables_of3(md: Any) -> dict[str, Variable]:
-    """The variables of an FMI 3.0 model description, arrays with their resolved shape."""
+def variables_of3(md: Any, structure: dict[int, int] | None = None) -> dict[str, Variable]:
+    """The variables of an FMI 3.0 model description, arrays with their resolved shape
+    (structural parameters at ``structure`` [vr] where given, else at their start)."""
     by_vr = {int(v.valueReference): v for v in md.modelVariables}
     out = {}
     for v in md.modelVariables:
@@ -91,7 +112,7 @@ def variables_of3(md: Any) -> dict[str, Variable]:
         if unit is None and v.declaredType is not None:
             unit = getattr(v.declaredType, "unit", None)
         try:
-            shape = shape_of(v, by_vr)
+            shape = shape_of(v, by_vr, structure)
         except FmuError:
             shape = (-1,)
         out[v.name] = Variable(
@@ -177,6 +198,7 @@ class _Fmi3Slave(Slave):
         self.instance_name = f"{name}#{next(_INSTANCES)}"
         self._initialized = False
         self._pending: dict[int, list[float]] = {}
+        self._structure: dict[int, int] = {}
         try:
             from fmpy import extract
 
@@ -252,7 +274,32 @@ class _Fmi3Slave(Slave):
             var = self.variables.get(name)
             if var is None:
                 raise FmuError(f"{self.source}: no parameter '{name}'")
-            self._pending[var.vr] = flat_values(value)
+            if var.causality == "structuralParameter":
+                self._structure[var.vr] = int(value)
+            else:
+                self._pending[var.vr] = flat_values(value)
+
+    def resolve_structure(self, values: dict[str, Any]) -> None:
+        """Array shapes with the structural parameters of ``values`` (before binding)."""
+        structure = {
+            self.variables[name].vr: int(value)
+            for name, value in values.items()
+            if name in self.variables and self.variables[name].causality == "structuralParameter"
+        }
+        self.variables = variables_of3(self.md, structure)
+        self._by_vr = {v.vr: v for v in self.variables.values()}
+
+    def _write_structure(self) -> None:
+        """Structural parameters, in configuration mode (FMI 3.0), before initialization."""
+        if not self._structure:
+            return
+        self._call("fmi3EnterConfigurationMode")
+        for vr, value in self._structure.items():
+            var = self._by_vr[vr]
+            ctype = INTEGER_TYPES[var.type]
+            vrs, buf = (ctypes.c_uint * 1)(vr), (ctype * 1)(value)
+            self._call(f"fmi3Set{var.type}({var.name})", vrs, 1, buf, 1)
+        self._call("fmi3ExitConfigurationMode")
 
     def _write_pending(self) -> None:
         for vr, flat in self._pending.items():
@@ -263,6 +310,7 @@ class _Fmi3Slave(Slave):
 
     def _enter_init(self, start_time: float) -> None:
         self._crumb.reals[TIME] = start_time
+        self._write_structure()
         self._write_pending()
         self._call("fmi3EnterInitializationMode", False, 0.0, start_time, False, 0.0)
         self._write_pending()
@@ -274,6 +322,7 @@ class _Fmi3Slave(Slave):
             self._call("fmi3Reset")
         self._initialized = False
         self._pending = {}
+        self._structure = {}
         self.__dict__.pop("_inputs_arrays", None)
 
     # --- value access -----------------------------------------------------------------------
