@@ -199,6 +199,7 @@ class _Fmi3Slave(Slave):
         self._initialized = False
         self._pending: dict[int, list[float]] = {}
         self._structure: dict[int, int] = {}
+        self._marked_calls: dict[str, Callable[..., int]] = {}
         try:
             from fmpy import extract
 
@@ -227,7 +228,11 @@ class _Fmi3Slave(Slave):
 
     def _raw(self, call: str) -> Callable[..., int]:
         """The FMI function ``call`` of the binary, marked, returning its status."""
-        return breadcrumb.marked(self._crumb, self._code(call), self._functions[call])
+        fn = self._marked_calls.get(call)
+        if fn is None:
+            fn = breadcrumb.marked(self._crumb, self._code(call), self._functions[call])
+            self._marked_calls[call] = fn
+        return fn
 
     def _log(self, env: Any, status: int, category: bytes, message: bytes) -> None:
         if status >= 2:
