@@ -9,12 +9,14 @@ reference for the coupled co-simulation. :func:`build_rig` makes either from a
 
 from __future__ import annotations
 
+import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from vco_cosim.cosim.config import ActuatorSpec, RigConfig, SlaveSpec, looks_like_mass
-from vco_cosim.cosim.ports import LIBRARY_PORTS, BoundPorts, bind_ports
+from vco_cosim.cosim.ports import LIBRARY_PORTS, REAL_TYPES, BoundPorts, bind_ports
 from vco_cosim.cosim.presets import find_preset
 from vco_cosim.cosim.signals import DisturbanceSpec
 from vco_cosim.cosim.slaves import CoSimSlave, ModelExchangeSlave, Slave, read_description
@@ -164,19 +166,65 @@ def _resolve(cfg: RigConfig, spec: SlaveSpec) -> _Resolved:
     return _Resolved(spec.fmu, role, ports, dict(spec.parameters), {})
 
 
+#: a CS FMU whose internal step exceeds this many communication steps is flagged
+COARSE_STEP_RATIO = 10.0
+
+
+def coarse_internal_step(md: Any, step: float) -> float:
+    """The CS FMU's internal step (FMI 3 fixedInternalStepSize, else the
+    DefaultExperiment stepSize) if it is > COARSE_STEP_RATIO * ``step``, else 0."""
+    cs = md.coSimulation
+    if cs is None:
+        return 0.0
+    internal = getattr(cs, "fixedInternalStepSize", None)
+    if internal is None and md.defaultExperiment is not None:
+        internal = md.defaultExperiment.stepSize
+    try:
+        value = float(internal)
+    except (TypeError, ValueError):
+        return 0.0
+    return value if value > COARSE_STEP_RATIO * step else 0.0
+
+
 def _open_slave(cfg: RigConfig, spec: SlaveSpec, path: Path, name: str) -> Slave:
     md = read_description(path)
     interface = spec.interface
     where = f"{cfg.source}: [{spec.section}] interface"
+    if md.coSimulation is None and md.modelExchange is None:
+        raise ConfigError(
+            f"{where}: {path.name} has neither Co-Simulation nor Model Exchange "
+            "(Scheduled Execution only); it cannot be a structure"
+        )
+    coarse = coarse_internal_step(md, cfg.step)
     if interface == "auto":
         interface = "cs" if md.coSimulation is not None else "me"
+        if coarse and md.modelExchange is not None:
+            interface = "me"
+    if interface == "cs" and coarse:
+        warnings.warn(
+            f"{where}: {path.name} steps internally by {plain(coarse)} s, coarser than "
+            f"the communication step {plain(cfg.step)} s; results may be inaccurate",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     if interface == "cs" and md.coSimulation is None:
         raise ConfigError(f'{where}: {path.name} has no Co-Simulation interface (use "me")')
     if interface == "me" and md.modelExchange is None:
         raise ConfigError(f"{where}: {path.name} has no Model Exchange interface")
+    return open_slave(path, name, md, interface, spec.rtol)
+
+
+def open_slave(path: Path, name: str, md: Any, interface: str, rtol: float) -> Slave:
+    """The slave class for ``md``'s FMI version and ``interface`` ("cs" or "me")."""
+    if md.fmiVersion.startswith("3."):
+        from vco_cosim.cosim.slaves_fmi3 import Fmi3CoSimSlave, Fmi3ModelExchangeSlave
+
+        if interface == "cs":
+            return Fmi3CoSimSlave(path, name, md)
+        return Fmi3ModelExchangeSlave(path, name, md, rtol=rtol)
     if interface == "cs":
         return CoSimSlave(path, name, md)
-    return ModelExchangeSlave(path, name, md, rtol=spec.rtol)
+    return ModelExchangeSlave(path, name, md, rtol=rtol)
 
 
 def _check_parameters(cfg: RigConfig, section: str, slave: Slave, params: dict) -> None:
@@ -185,15 +233,65 @@ def _check_parameters(cfg: RigConfig, section: str, slave: Slave, params: dict) 
         var = slave.variables.get(name)
         if var is None:
             raise ConfigError(f"{where} {name}: parameter '{name}' not found in {slave.source}")
-        if var.causality != "parameter" or var.variability not in ("fixed", "tunable"):
+        if var.causality == "structuralParameter":
+            _check_structural(where, name, var, value)
+            continue
+        if var.type not in REAL_TYPES:
+            raise ConfigError(f"{where} {name}: '{name}' is {var.type}, not Real/Float64")
+        settable = var.causality == "parameter" and var.variability in ("fixed", "tunable")
+        version = getattr(getattr(slave, "md", None), "fmiVersion", "")
+        initial_input = var.causality == "input" and version.startswith("3.")
+        if not (settable or initial_input):
             raise ConfigError(
                 f"{where} {name}: '{name}' is {var.causality}/{var.variability} in "
                 f"{slave.source}, not a settable parameter"
             )
-        if var.type != "Real":
-            raise ConfigError(f"{where} {name}: '{name}' is {var.type}, not Real")
+        problem = shape_problem(value, var.shape)
+        if problem:
+            raise ConfigError(f"{where} {name}: {problem}")
+        if var.shape:
+            continue
         if looks_like_mass(name, var.unit) and value <= 0:
             raise ConfigError(f"{where} {name}: a mass must be > 0, got {plain(value)}")
+
+
+def _check_structural(where: str, name: str, var: Any, value: Any) -> None:
+    """An FMI 3.0 structural parameter (an array size): a whole number >= 0."""
+    from vco_cosim.cosim.slaves_fmi3 import INTEGER_TYPES
+
+    if var.type not in INTEGER_TYPES:
+        raise ConfigError(f"{where} {name}: '{name}' is {var.type}, not an integer size")
+    if isinstance(value, list) or float(value) != int(value) or value < 0:
+        raise ConfigError(
+            f"{where} {name}: structural parameter '{name}' must be a whole number >= 0, "
+            f"got {plain(value)}"
+        )
+
+
+def shape_problem(value: Any, shape: tuple[int, ...]) -> str:
+    """Why ``value`` (a number, or a flat/nested list) cannot set a variable of ``shape``."""
+    expected = f"[{', '.join(map(str, shape))}]"
+    if not isinstance(value, list):
+        return f"is an array {expected}; give a list of {math.prod(shape)} numbers" if shape else ""
+    if not shape:
+        return "is a scalar; give one number, not a list"
+    if -1 in shape:
+        return "its dimensions are not known"
+    got = _nested_shape(value)
+    if got == (math.prod(shape),) or got == shape:
+        return ""
+    given = "ragged" if got is None else f"[{', '.join(map(str, got))}]"
+    return f"expected shape {expected} (or {math.prod(shape)} numbers row-major), got {given}"
+
+
+def _nested_shape(value: Any) -> tuple[int, ...] | None:
+    """Shape of a rectangular nested list of numbers, None if ragged."""
+    if not isinstance(value, list):
+        return ()
+    inner = {_nested_shape(item) for item in value}
+    if len(inner) > 1 or None in inner:
+        return None
+    return (len(value), *(inner.pop() if inner else ()))
 
 
 def _start_value(slave: Slave, name: str, where: str) -> float:
@@ -281,6 +379,19 @@ def _settings(cfg: RigConfig) -> dict[str, Any]:
     )
 
 
+def _resolve_structure(cfg: RigConfig, section: str, slave: Slave, params: dict) -> None:
+    """FMI 3.0: array shapes from the structural parameters set in the config."""
+    resolve = getattr(slave, "resolve_structure", None)
+    if resolve is None:
+        return
+    where = f"{cfg.source}: [{section}.parameters]"
+    for name, value in params.items():
+        var = slave.variables.get(name)
+        if var is not None and var.causality == "structuralParameter":
+            _check_structural(where, name, var, value)
+    resolve(params)
+
+
 def _build(cfg: RigConfig, slaves: list[Slave]) -> Rig:
     main_spec = cfg.rig if cfg.rig is not None else cfg.structure
     assert main_spec is not None
@@ -292,6 +403,7 @@ def _build(cfg: RigConfig, slaves: list[Slave]) -> Rig:
         )
     s = _open_slave(cfg, main_spec, main.path, "structure" if main.role == "structure" else "rig")
     slaves.append(s)
+    _resolve_structure(cfg, main_spec.section, s, main.parameters)
     s_ports = bind_ports(
         main.role,
         main.ports,
@@ -318,6 +430,7 @@ def _build(cfg: RigConfig, slaves: list[Slave]) -> Rig:
         )
     a = _open_slave(cfg, cfg.actuator, act.path, "actuator")
     slaves.append(a)
+    _resolve_structure(cfg, "actuator", a, act.parameters)
     a_ports = bind_ports(
         "actuator",
         act.ports,
