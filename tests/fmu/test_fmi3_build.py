@@ -13,10 +13,12 @@ from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
 from vco_cosim.cli import main
+from vco_cosim.cosim.config import RigConfig
 from vco_cosim.fmu.build import build_all
 
 REPO = Path(__file__).resolve().parents[2]
 H = 5e-5
+RCO = {"m": 1.2, "k": 1.0e6, "c": 10.95}  # the rco preset (Table 4.1)
 
 
 @pytest.fixture(scope="session")
@@ -127,3 +129,33 @@ def test_library_builds_as_fmi3(tmp_path: Path) -> None:
     results = build_all(REPO / "modelica" / "build.toml", tmp_path, progress=lambda m: None, fmi=3)
     assert len(results) == 13
     assert all(r.entry["fmi_version"] == "3.0" for r in results)
+
+
+def _rco_config(folder: Path) -> RigConfig:
+    """RCO + actuator, LQR-Manual, inputs held (FMI 3 CS slaves take no input slopes)."""
+    return RigConfig.from_dict(
+        {
+            "simulation": {"step": H, "duration": 0.1, "seed": 3, "coupling": "zoh"},
+            "structure": {"fmu": str(folder / "sdof.fmu"), "parameters": RCO},
+            "actuator": {"fmu": str(folder / "actuator.fmu")},
+            "disturbance": {"kind": "white-noise", "variance": 1.0, "interpolation": "hold"},
+            "controller": {"kind": "lqr", "Q": [1.0, 1.0, 1.5, 1.0], "R": 1e-4},
+        },
+        source="test",
+    )
+
+
+def test_rco_rig_from_fmi3_fmus_equals_the_fmi2_run(built: Path, built3: Path) -> None:
+    from vco_cosim.cosim.master import simulate
+    from vco_cosim.cosim.rig import build_rig
+    from vco_cosim.cosim.runner import design_from_config
+
+    runs = []
+    for folder in (built, built3):
+        cfg = _rco_config(folder)
+        with build_rig(cfg) as rig:
+            runs.append(simulate(rig, design_from_config(cfg, rig)).data)
+    for col in ("acceleration", "control", "displacement", "force"):
+        two, three = runs[0][col].to_numpy(), runs[1][col].to_numpy()
+        assert np.max(np.abs(two)) > 0, col
+        assert np.max(np.abs(three - two)) <= 1e-12 * np.max(np.abs(two)), col
