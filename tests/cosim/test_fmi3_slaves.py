@@ -156,11 +156,30 @@ def test_wrong_array_parameter_shape_names_the_key() -> None:
         build_rig(config(structure))
 
 
-def test_integer_parameter_is_refused() -> None:
+def test_structural_parameter_must_be_a_whole_number() -> None:
     structure = state_space_structure()
-    structure["parameters"]["n"] = 2.0
-    with pytest.raises(ConfigError, match=r"parameters\] n: 'n' is UInt64, not Real/Float64"):
+    structure["parameters"]["n"] = 2.5
+    with pytest.raises(ConfigError, match=r"parameters\] n: structural parameter 'n' must be"):
         build_rig(config(structure))
+
+
+def test_array_shapes_follow_a_structural_parameter_set_by_the_user() -> None:
+    """n = 2 (a UInt64 structural parameter) resizes A, B, x; the ports' ranges follow."""
+    with Fmi3CoSimSlave(STATE_SPACE, "structure") as slave:
+        slave.resolve_structure({"n": 2})
+        assert slave.variables["A"].shape == (2, 2)
+        assert slave.variables["B"].shape == (2, 3)
+        assert slave.variables["x"].shape == (2,)
+
+
+def test_a_real_parameter_of_another_type_is_refused() -> None:
+    from vco_cosim.cosim.rig import _check_parameters
+
+    with Fmi3CoSimSlave(REF3 / "Feedthrough.fmu", "structure") as slave:
+        cfg = config(state_space_structure())
+        for name, kind in (("Int32_input", "Int32"), ("Float32_continuous_input", "Float32")):
+            with pytest.raises(ConfigError, match=f"'{name}' is {kind}, not Real/Float64"):
+                _check_parameters(cfg, "structure", slave, {name: 1.0})
 
 
 def test_setting_one_element_keeps_the_others() -> None:
@@ -228,3 +247,44 @@ def test_coarse_internal_step_warns_for_cs() -> None:
     with pytest.warns(RuntimeWarning, match=r"StateSpace.fmu steps internally by 1(\.0)? s"):
         rig = build_rig(config(structure))
     rig.close()
+
+
+def test_fmi3_calls_are_marked_on_the_breadcrumb() -> None:
+    from vco_cosim.cosim import breadcrumb
+
+    crumb = breadcrumb.active()
+    with Fmi3CoSimSlave(STATE_SPACE, "structure") as slave:
+        slave.initialize(0.0)
+        before = crumb.progress()[0]
+        slave.do_step(0.0, 0.5)
+        where = crumb.where()
+        assert crumb.progress()[0] > before
+        assert (where.label, where.call, where.in_call) == (
+            "StateSpace.fmu (structure)",
+            "fmi3DoStep",
+            False,
+        )
+        assert where.t == 0.5
+        library, address = slave.fmi_binary()
+        assert address != 0 and hasattr(library, "fmi3DoStep")
+        assert slave.fmi_handles() is None  # the compiled loop falls back to Python
+
+
+def test_every_fmi_slave_gives_its_binary(fmus) -> None:
+    from vco_cosim.cosim.slaves import CoSimSlave, ModelExchangeSlave
+
+    for cls, function in ((CoSimSlave, "fmi2DoStep"), (ModelExchangeSlave, "fmi2SetTime")):
+        with cls(fmus / "sdof.fmu", "structure") as slave:
+            library, address = slave.fmi_binary()
+            assert address != 0 and hasattr(library, function)
+    with Fmi3ModelExchangeSlave(STATE_SPACE, "structure") as slave:
+        library, address = slave.fmi_binary()
+        assert address != 0 and hasattr(library, "fmi3SetTime")
+
+
+def test_a_second_run_of_the_same_rig_repeats_the_first() -> None:
+    cfg = config(state_space_structure(), duration=0.005)
+    with build_rig(cfg) as rig:
+        first = simulate(rig, None).data["acceleration"].to_numpy()
+        second = simulate(rig, None).data["acceleration"].to_numpy()
+    assert np.array_equal(first, second) and np.any(first != 0.0)
