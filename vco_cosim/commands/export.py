@@ -1,6 +1,7 @@
 """`vco-cosim export`: the designed controller (or the whole rig) as artefacts other tools run.
 
-- ``export controller.json --fmu ctl.fmu [--fmi 2|3]``: a Co-Simulation FMU of the law;
+- ``export controller.json --fmu ctl.fmu [--fmi 2|3]``: a Co-Simulation FMU of the law (any
+  designed kind: smc and adaptive-lqr from controller.json's ``kernel``, export/stored.py);
 - ``export controller.json --c DIR [--float32]``: the C kernel, its parameters and a test
   program (:func:`vco_cosim.control.cexport.write_c`);
 - ``export CONFIG.toml --ssp rig.ssp``: the closed rig as an SSP 1.0 archive.
@@ -44,11 +45,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _export_fmu(args: argparse.Namespace) -> int:
-    from vco_cosim.control.base import load_controller
     from vco_cosim.export.fmu import controller_fmu_bytes, marked
+    from vco_cosim.export.stored import load_exportable
     from vco_cosim.outputs import output_file
 
-    controller = load_controller(args.source)
+    controller = load_exportable(args.source)
     with output_file(
         args.fmu,
         inputs=[args.source],
@@ -64,11 +65,11 @@ def _export_fmu(args: argparse.Namespace) -> int:
 
 
 def _export_c(args: argparse.Namespace) -> int:
-    from vco_cosim.control.base import load_controller
     from vco_cosim.control.cexport import write_c
+    from vco_cosim.export.stored import load_exportable
     from vco_cosim.outputs import output_folder
 
-    controller = load_controller(args.source)
+    controller = load_exportable(args.source)
     options = {"inputs": [args.source], "overwrite": overwrite_allowed(args), "option": "--c"}
     with output_folder(args.c, NAME, **options) as tmp:
         files = write_c(controller, tmp, float32=args.float32)

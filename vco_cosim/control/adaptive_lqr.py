@@ -199,6 +199,18 @@ class AdaptiveLQRController:
         self._obs_bu = plant.B2 - self.L * plant.Du
         self.reset()
 
+    def to_dict(self) -> dict[str, Any]:
+        """controller.json content: ``kernel`` (the C kernel's exact parameters: plant,
+        observer, K_initial and the online tuning), from which ``export`` builds the law."""
+        from vco_cosim.control.cexport import kernel_entry
+
+        return {
+            "kind": self.kind,
+            "sample_time": self.sample_time,
+            "kernel": kernel_entry(self),
+            "design": self.meta,
+        }
+
     # --- gains -------------------------------------------------------------------------
 
     def gain(self, theta: np.ndarray) -> np.ndarray:

@@ -73,7 +73,10 @@ def controller_params(controller: Any, *, require_finite: bool = True) -> np.nda
     them as the Python loop would, to the first non-finite command)."""
     kind = getattr(controller, "kind", None)
     head = [float(VERSION)]
-    if isinstance(controller, SMCController):
+    stored = getattr(controller, "kernel_params", None)
+    if stored is not None:  # a law rebuilt from controller.json's "kernel" (export/stored.py)
+        head, words = [], [float(v) for v in stored]
+    elif isinstance(controller, SMCController):
         words = [float(KIND_SMC), float(controller.sample_time), *_smc_words(controller)]
     elif isinstance(controller, AdaptiveLQRController):
         words = [float(KIND_ADAPTIVE_LQR), float(controller.sample_time)]
@@ -86,6 +89,12 @@ def controller_params(controller: Any, *, require_finite: bool = True) -> np.nda
     if require_finite and not np.all(np.isfinite(params)):
         raise ConfigError(f"controller kind {kind!r} has non-finite parameters")
     return params
+
+
+def kernel_entry(controller: Any) -> dict[str, Any]:
+    """controller.json's ``kernel``: the version and the parameter vector (float64 words;
+    JSON writes them with repr, so they read back exactly)."""
+    return {"version": VERSION, "params": controller_params(controller).tolist()}
 
 
 def hex_literals(values: np.ndarray, per_line: int = 3) -> str:

@@ -251,11 +251,16 @@ class SMCController:
         return u
 
     def to_dict(self) -> dict[str, Any]:
+        """controller.json content: S, the law, and ``kernel`` (the C kernel's exact
+        parameters, from which ``export`` builds the FMU or the C sources)."""
+        from vco_cosim.control.cexport import kernel_entry
+
         return {
             "kind": self.kind,
             "sample_time": self.sample_time,
             "S": self.surface.S.tolist(),
             "law": self.law,
+            "kernel": kernel_entry(self),
             "design": self.meta,
         }
 
