@@ -4,7 +4,9 @@ The design uses the actuator's NOMINAL model and the VCO only (never the structu
 ``kind``, ``sample_time``, the discrete state-space ``A, B, C, D`` from measured
 acceleration (m/s^2) to coil force (N) with u_k = C xi_k + D y_k, xi_{k+1} = A xi_k + B y_k,
 and the design inputs and results under ``design`` (with ``written_by``, the marker that
-lets a later `design` replace the file; :mod:`vco_cosim.outputs`).
+lets a later `design` replace the file; :mod:`vco_cosim.outputs`). smc and adaptive-lqr are
+not state-space blocks: their file holds ``kernel`` (the C kernel's exact parameters,
+``control/cexport.py``) instead of A, B, C, D, from which ``export`` builds them.
 """
 
 from __future__ import annotations
@@ -49,8 +51,8 @@ def run(args: argparse.Namespace) -> int:
         design["band_hz"] = list(cfg.band)
         design["written_by"] = json_marker(NAME)
         tmp.write_text(json.dumps(doc, indent=2) + "\n")
-    order = len(doc.get("A", []))
-    print(f"{args.config}: {doc['kind']} controller, order {order}, Ts = {doc['sample_time']:g} s")
+    order = f", order {len(doc['A'])}" if "A" in doc else ""
+    print(f"{args.config}: {doc['kind']} controller{order}, Ts = {doc['sample_time']:g} s")
     print(f"written: {args.out}")
     return 0
 
