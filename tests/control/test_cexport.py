@@ -116,6 +116,20 @@ def test_adaptive_lqr_c_program_equals_python_with_the_guard(relative, a, tmp_pa
 
 
 @needs_gcc
+def test_adaptive_lqr_with_tuning_off_keeps_theta0(tmp_path: Path) -> None:
+    """OnlineTuning(enabled=False): a fixed gain (1 + θ0) K_initial in C as in Python."""
+    from dataclasses import replace
+
+    base = design_controller("adaptive-lqr", {"m": 500}, TS)
+    tuning = replace(base.tuning, enabled=False, theta0=(0.2, -0.1, 0.3, 0.0))
+    controller = type(base)(base.plant, base.K_initial, base.L, TS, tuning, base.meta)
+    y = acceleration()
+    u_py = python_commands(controller, y)
+    assert controller.history.empty and controller.theta_applied.tolist() == [0.2, -0.1, 0.3, 0.0]
+    assert relative_error(c_commands(controller, y, tmp_path), u_py) <= REL_TOL
+
+
+@needs_gcc
 def test_c_guard_agrees_with_the_eigenvalue_guard(tmp_path: Path) -> None:
     """vco_ctl_adaptive_stable vs AdaptiveLQRController.is_design_stable on random θ, away
     from the boundary (a pole with |Re s| > 1e-6 |s|: far outside the rounding of either)."""
