@@ -9,7 +9,8 @@ CPU's failure.  Here every solve runs in coordinates chosen by the problem:
 1. time tau = omega t (omega a power of two near the Hamiltonian's spectral radius),
    inputs v = s_u v~ with R~ = s_u R s_u of unit diagonal, states x = T z (T diagonal,
    powers of two: the state part of the balanced Hamiltonian);
-2. scipy.linalg.solve_continuous_are there, Newton-Kleinman steps while they help;
+2. the Hamiltonian's ordered Schur form there (scipy's solver if that fails), Newton-Kleinman
+   steps while they help;
 3. T re-chosen so that P~ = T P T has unit diagonal (powers of two again), Newton again.
 
 All scalings are powers of two, so mapping in and out is exact in floating point.  The
@@ -125,10 +126,7 @@ def scaled_care(A: Array, B: Array, Q: Array, R: Array) -> ScaledCare:
 
 def solve_scaled(care: ScaledCare, what: str) -> tuple[ScaledCare, Array, float]:
     """Steps 2-3 of the module docstring: (final coordinates, P~ there, backward error)."""
-    try:
-        p_s = sla.solve_continuous_are(care.A, care.B, care.Q, care.R)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise DesignError(f"{what}: no stabilising solution ({exc})") from exc
+    p_s = _initial_solution(care, what)
     p_s = refine(care, 0.5 * (p_s + p_s.T))
     d = np.diag(p_s)
     if not np.all(np.isfinite(d)):
@@ -138,6 +136,35 @@ def solve_scaled(care: ScaledCare, what: str) -> tuple[ScaledCare, Array, float]
     care = care.rescaled(factor)
     p_s = refine(care, factor[:, None] * p_s * factor[None, :])
     return care, p_s, backward_error(care.A, care.B, care.Q, care.R, p_s)
+
+
+def _initial_solution(care: ScaledCare, what: str) -> Array:
+    """P~ to refine: the stable invariant subspace of the (already balanced) Hamiltonian, or
+    scipy's solver where that subspace is not found (it is some 10x slower on small problems)."""
+    p_s = hamiltonian_schur_solution(care)
+    if p_s is not None:
+        return p_s
+    try:
+        return sla.solve_continuous_are(care.A, care.B, care.Q, care.R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise DesignError(f"{what}: no stabilising solution ({exc})") from exc
+
+
+def hamiltonian_schur_solution(care: ScaledCare) -> Array | None:
+    """P = U21 U11^-1 from the ordered real Schur form of H = [[A, -G], [-Q, -A']] (Laub's
+    method), G = B R^-1 B'; None if H has not n stable eigenvalues or U11 is singular.
+    Only a starting point: :func:`solve_scaled` refines and accepts it by its backward error."""
+    n = care.A.shape[0]
+    g = care.B @ np.linalg.solve(care.R, care.B.T)
+    ham = np.block([[care.A, -g], [-care.Q, -care.A.T]])
+    try:
+        _, u, n_stable = sla.schur(ham, sort="lhp")
+        if n_stable != n:
+            return None
+        p_s = np.linalg.solve(u[:n, :n].T, u[n:, :n].T).T
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    return p_s if np.all(np.isfinite(p_s)) else None
 
 
 def solve_care_scaled(
