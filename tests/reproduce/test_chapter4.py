@@ -97,3 +97,21 @@ def test_table_4_4_acceptance_tuned_vs_manual(full_length):
     ej = _ej(full_length[1].rows)
     assert ej["LQR-SPSA / LQR-Manual E[J]"] <= 1.05
     assert ej["LQR-SPSA"] <= 1.05 * ej["LQR-Manual"]
+
+
+def test_j_optimal_weights_are_cached_per_key(tmp_path, monkeypatch):
+    from vco_cosim.reproduce import chapter4
+
+    calls = []
+
+    def fake() -> dict[str, tuple[float, ...]]:
+        calls.append(1)
+        return {"J-optimal LQR (exact E[J])": (1.0, 2.0, 3.0, 4.0, 5e-4)}
+
+    monkeypatch.setattr(chapter4, "j_optimal_weights", fake)
+    first = chapter4.cached_j_optimal_weights(tmp_path)
+    assert chapter4.cached_j_optimal_weights(tmp_path) == first == fake()
+    assert len(calls) == 2  # one search by the cache, one by the comparison above
+    monkeypatch.setattr(chapter4, "J_OPTIMAL_CACHE_VERSION", -1)
+    chapter4.cached_j_optimal_weights(tmp_path)  # another key: searched again
+    assert len(calls) == 3

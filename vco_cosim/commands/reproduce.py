@@ -28,6 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default=None, help="output folder (default out/reproduce/ID)")
     parser.add_argument("--json", action="store_true", help='print {"id": ..., "rows": [...]}')
     parser.add_argument("--quick", action="store_true", help="fewer seeds/trials (a smoke run)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="processes for tuning trials (default: up to 2 cores)")  # fmt: skip
     add_overwrite_arguments(parser)
 
 
@@ -50,6 +52,16 @@ def _move_figures(result: Reproduction, tmp: Path, out: Path) -> None:
     result.figures = moved
 
 
+def _options(args: argparse.Namespace) -> dict[str, object]:
+    """The reproduction's options; ConfigError on a non-positive --workers."""
+    options: dict[str, object] = {"quick": args.quick}
+    if args.workers is not None:
+        if args.workers < 1:
+            raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+        options["workers"] = args.workers
+    return options
+
+
 def run(args: argparse.Namespace) -> int:
     if args.id is None:
         for rid, title in available().items():
@@ -58,10 +70,11 @@ def run(args: argparse.Namespace) -> int:
     known = available()
     if args.id not in known:
         raise ConfigError(f"unknown reproduction {args.id!r}; known: {', '.join(known)}")
+    options = _options(args)
     out = Path(args.out or f"out/reproduce/{args.id}")
     safe = {"inputs": [fmus_dir(), modelica_dir()], "overwrite": overwrite_allowed(args)}
     with output_folder(out, NAME, reuse_previous=True, **safe) as tmp:
-        result = call_isolated(run_reproduction, args.id, tmp, {"quick": args.quick})
+        result = call_isolated(run_reproduction, args.id, tmp, options)
         import pandas as pd
 
         table = pd.DataFrame(result.rows)

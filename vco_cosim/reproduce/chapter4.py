@@ -38,6 +38,7 @@ THESIS_44 = {
 }
 PEAKS = {"RCO": (146.0,), "S5": (156.0, 407.0)}
 CACHE_VERSION = 2  # tuning_result.json layout (2: the best trial and its ψ)
+J_OPTIMAL_CACHE_VERSION = 1  # j_optimal_weights.json
 EJ_UNIT = "E[J] (4.18), 2.56 s"
 SPSA_LABELS = ("LQR-SPSA", "LQR-SPSA (mean weights)", "LQR-SPSA (thesis weights)")
 PRESETS = {"RCO": "rco", "S5": "structure5"}
@@ -184,6 +185,20 @@ def _controllers(weights: dict[str, tuple]) -> dict[str, Any]:
         name: design_controller("lqr", {"Q": list(w[:4]), "R": float(w[4])}, 5e-5)
         for name, w in weights.items()
     }
+
+
+def cached_j_optimal_weights(folder: Path) -> dict[str, tuple[float, ...]]:
+    """:func:`j_optimal_weights`, kept in ``folder`` (a deterministic search of ~250 exact
+    losses; reused while its key, the start point and the cache version, is unchanged)."""
+    cache = folder / "j_optimal_weights.json"
+    key = {"start": list(MANUAL_WEIGHTS), "cache": J_OPTIMAL_CACHE_VERSION}
+    if cache.is_file():
+        data = json.loads(cache.read_text())
+        if data.get("key") == key:
+            return {name: tuple(w) for name, w in data["weights"].items()}
+    weights = j_optimal_weights()
+    write_json(cache, {"key": key, "weights": {k: list(w) for k, w in weights.items()}})
+    return weights
 
 
 def j_optimal_weights() -> dict[str, tuple[float, ...]]:
@@ -357,7 +372,8 @@ def table_4_4(out_dir: Path, options: dict[str, Any]) -> Reproduction:
     shared = out_dir.parent / "table4.3"
     source = shared if (shared / "tuning_result.json").is_file() else out_dir
     data = run_tuning(source, options)
-    extra = {**log_tuned_weights(out_dir.parent / "beyond4.8"), **j_optimal_weights()}
+    extra = {**log_tuned_weights(out_dir.parent / "beyond4.8"),
+             **cached_j_optimal_weights(out_dir)}  # fmt: skip
     weights = table_weights(data, extra)
     ctrls = _controllers(weights)
     rows, frf = peak_rows(ctrls)
