@@ -9,9 +9,9 @@ CPU's failure.  Here every solve runs in coordinates chosen by the problem:
 1. time tau = omega t (omega a power of two near the Hamiltonian's spectral radius),
    inputs v = s_u v~ with R~ = s_u R s_u of unit diagonal, states x = T z (T diagonal,
    powers of two: the state part of the balanced Hamiltonian);
-2. the Hamiltonian's ordered Schur form there (scipy's solver if that fails), Newton-Kleinman
-   steps while they help;
-3. T re-chosen so that P~ = T P T has unit diagonal (powers of two again), Newton again.
+2. the Hamiltonian's ordered Schur form there (scipy's solver, Newton-refined, if that fails);
+3. T re-chosen so that P~ = T P T has unit diagonal (powers of two again), Newton-Kleinman
+   steps there while they lower the backward error.
 
 All scalings are powers of two, so mapping in and out is exact in floating point.  The
 solution is accepted by its normwise backward error in the final coordinates (below), and
@@ -127,7 +127,6 @@ def scaled_care(A: Array, B: Array, Q: Array, R: Array) -> ScaledCare:
 def solve_scaled(care: ScaledCare, what: str) -> tuple[ScaledCare, Array, float]:
     """Steps 2-3 of the module docstring: (final coordinates, P~ there, backward error)."""
     p_s = _initial_solution(care, what)
-    p_s = refine(care, 0.5 * (p_s + p_s.T))
     d = np.diag(p_s)
     if not np.all(np.isfinite(d)):
         raise DesignError(f"{what}: Riccati solution is not finite")
@@ -139,15 +138,17 @@ def solve_scaled(care: ScaledCare, what: str) -> tuple[ScaledCare, Array, float]
 
 
 def _initial_solution(care: ScaledCare, what: str) -> Array:
-    """P~ to refine: the stable invariant subspace of the (already balanced) Hamiltonian, or
-    scipy's solver where that subspace is not found (it is some 10x slower on small problems)."""
+    """Symmetric P~ to rescale and refine: the stable invariant subspace of the (already
+    balanced) Hamiltonian, accurate enough to rescale by its diagonal as it is; or, where that
+    subspace is not found, scipy's solver (some 10x slower on small problems) refined."""
     p_s = hamiltonian_schur_solution(care)
     if p_s is not None:
-        return p_s
+        return 0.5 * (p_s + p_s.T)
     try:
-        return sla.solve_continuous_are(care.A, care.B, care.Q, care.R)
+        p_s = sla.solve_continuous_are(care.A, care.B, care.Q, care.R)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise DesignError(f"{what}: no stabilising solution ({exc})") from exc
+    return refine(care, 0.5 * (p_s + p_s.T))
 
 
 def hamiltonian_schur_solution(care: ScaledCare) -> Array | None:
