@@ -16,14 +16,15 @@
 
 #define NMAX 64
 
-int dss_loop(long n, long nx, long ny, const double *restrict At, const double *restrict B,
-             const double *restrict Ct,
-             const double *restrict D, double *restrict x, const double *restrict d,
-             const double *restrict noise, double *restrict y,
-             double bound, long row, long *k_stop) {
+/* The loop; inlined with constant nx, ny for the common sizes (the compiler then unrolls
+ * and keeps the state in registers; the sums and their order are the same). */
+static inline __attribute__((always_inline)) int
+run_loop(long n, const long nx, const long ny, const double *restrict At,
+         const double *restrict B, const double *restrict Ct, const double *restrict D,
+         double *restrict x, const double *restrict d, const double *restrict noise,
+         double *restrict y, double bound, long row, long *k_stop) {
     double xn[NMAX];
     long k, i, j;
-    if (nx > NMAX || ny > NMAX) return 2;
     for (k = 0; k < n; k++) {
         const double e0 = d[k], e1 = d[k + 1], e2 = noise ? noise[k] : 0.0;
         double *yk = y + k * ny;
@@ -60,4 +61,15 @@ int dss_loop(long n, long nx, long ny, const double *restrict At, const double *
     }
     *k_stop = n;
     return 0;
+}
+
+int dss_loop(long n, long nx, long ny, const double *restrict At, const double *restrict B,
+             const double *restrict Ct,
+             const double *restrict D, double *restrict x, const double *restrict d,
+             const double *restrict noise, double *restrict y,
+             double bound, long row, long *k_stop) {
+    if (nx > NMAX || ny > NMAX) return 2;
+    if (nx == 10 && ny == 3) /* actuator + RCO (4 + 2 states) + LQG compensator (4) */
+        return run_loop(n, 10, 3, At, B, Ct, D, x, d, noise, y, bound, row, k_stop);
+    return run_loop(n, nx, ny, At, B, Ct, D, x, d, noise, y, bound, row, k_stop);
 }
