@@ -16,7 +16,9 @@ LQR_MANUAL = design_controller("lqr", {"Q": [1.0, 1.0, 1.5, 1.0], "R": 1e-4}, 5e
 ULPS = 1e-12
 
 
-def linear_rig(noise_std: float = 0.0, bound: float | None = None) -> LinearRig:
+def linear_rig(
+    noise_std: float = 0.0, bound: float | None = None, preset: str = "rco"
+) -> LinearRig:
     sim = {"step": 5e-5, "duration": 0.2, "seed": 7}
     if bound is not None:
         sim["divergence_bound"] = bound
@@ -24,7 +26,7 @@ def linear_rig(noise_std: float = 0.0, bound: float | None = None) -> LinearRig:
         RigConfig.from_dict(
             {
                 "simulation": sim,
-                "structure": {"preset": "rco"},
+                "structure": {"preset": preset},
                 "actuator": {"preset": "proof-mass"},
                 "disturbance": {"kind": "white-noise", "variance": 1.0, "interpolation": "hold"},
                 "sensor": {"noise_std": noise_std},
@@ -38,6 +40,18 @@ def test_the_loss_rows_are_simulate_linears(noise_std) -> None:
     lin = linear_rig(noise_std)
     y = fast_loss.loss_outputs(lin, LQR_MANUAL, 0.2, seed=3)
     ref = simulate_linear(lin, LQR_MANUAL, 0.2, seed=3)
+    for i, column in enumerate(("acceleration_true", "acceleration", "control")):
+        scale = np.max(np.abs(ref[column]))
+        assert np.max(np.abs(y[:, i] - ref[column])) <= ULPS * scale, column
+
+
+def test_other_loop_sizes_take_the_general_loop_with_the_same_rows() -> None:
+    """Structure#5 closes a loop of another size than the RCO's 10 states (the kernel's
+    constant-size copy): the general copy gives simulate_linear's rows too."""
+    lin = linear_rig(preset="structure5")
+    assert lin.model.close(LQR_MANUAL)[0].shape[0] != 10
+    y = fast_loss.loss_outputs(lin, LQR_MANUAL, 0.2, seed=5)
+    ref = simulate_linear(lin, LQR_MANUAL, 0.2, seed=5)
     for i, column in enumerate(("acceleration_true", "acceleration", "control")):
         scale = np.max(np.abs(ref[column]))
         assert np.max(np.abs(y[:, i] - ref[column])) <= ULPS * scale, column
