@@ -324,3 +324,15 @@ def test_noise_modes_of_a_trial(rco_loss):
     fixed = run_trial(rco_loss, TuningSettings(iterations=0, noise="fixed"), 0, 1)
     again = run_trial(rco_loss, TuningSettings(iterations=0, noise="fixed"), 0, 1)
     assert fixed["J"].iloc[0] == again["J"].iloc[0]
+
+
+def test_measuring_j_less_often_leaves_the_iterates_and_the_ends(rco_loss):
+    """J(θ_k) runs on its own seed: every 4th instead of every iteration changes neither θ_k
+    nor J at k = 0 and C_stop (what Table 4.3 reports), only the NaN between."""
+    loss = replace(rco_loss, duration=0.05)
+    every = run_trial(loss, TuningSettings(iterations=6, duration=0.05), 0, 1)
+    sparse = run_trial(loss, TuningSettings(iterations=6, duration=0.05, eval_every=4), 0, 1)
+    theta = [f"theta_{i + 1}" for i in range(5)]
+    pd.testing.assert_frame_equal(every[theta], sparse[theta])
+    assert sparse["J"].isna().tolist() == [False, True, True, True, False, True, False]
+    np.testing.assert_array_equal(sparse["J"].iloc[[0, 4, 6]], every["J"].iloc[[0, 4, 6]])

@@ -39,6 +39,11 @@ THESIS_44 = {
 PEAKS = {"RCO": (146.0,), "S5": (156.0, 407.0)}
 CACHE_VERSION = 2  # tuning_result.json layout (2: the best trial and its ψ)
 J_OPTIMAL_CACHE_VERSION = 1  # j_optimal_weights.json
+#: J(θ_k) of Fig. 4.3 measured every J_EVERY iterations (and at k = 0 and C_stop, the
+#: table's J0 and J_final): each is one more run on its own seed, apart from the SPSA pair,
+#: so the iterates and the table do not depend on it; every 10th keeps the curve's shape
+#: at 2.1 instead of 3 runs per iteration
+J_EVERY = 10
 EJ_UNIT = "E[J] (4.18), 2.56 s"
 SPSA_LABELS = ("LQR-SPSA", "LQR-SPSA (mean weights)", "LQR-SPSA (thesis weights)")
 PRESETS = {"RCO": "rco", "S5": "structure5"}
@@ -82,9 +87,10 @@ def run_tuning(out_dir: Path, options: dict[str, Any]) -> dict[str, Any]:
     from vco_cosim.tuning.rco import TuningSettings, plot_history, tune
 
     size = sizes(options)
-    settings = TuningSettings(iterations=size["iterations"], noise=options.get("noise", "common"))
+    settings = TuningSettings(iterations=size["iterations"], noise=options.get("noise", "common"),
+                              eval_every=J_EVERY)  # fmt: skip
     key = {**size, "noise": settings.noise, "seed": int(options.get("seed", 1)),
-           "cache": CACHE_VERSION}  # fmt: skip
+           "eval_every": J_EVERY, "cache": CACHE_VERSION}  # fmt: skip
     key.pop("workers")
     cache = out_dir / "tuning_result.json"
     if cache.is_file():
