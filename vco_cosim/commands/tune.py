@@ -44,7 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--out", type=Path, default=None, help="output folder")
     parser.add_argument("--trials", type=int, default=None, help="independent trials (thesis: 16)")
-    parser.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="parallel processes (default: the cores, <= trials)")  # fmt: skip
     parser.add_argument("--iterations", type=int, default=None, help="C_stop (Table 4.2: 1500)")
     parser.add_argument("--loss", choices=("simulated", "exact", "fmu"), default=None)
     parser.add_argument("--param", choices=("abs", "log"), default=None)
@@ -157,6 +158,8 @@ def run(args: argparse.Namespace) -> int:
     if args.out is None:
         raise ConfigError("--out DIR is required (except with --bench)")
     trials = int(args.trials if args.trials is not None else table.get("trials", 16))
+    if args.workers is None:  # the trials are independent: one process per core
+        args.workers = max(1, min(trials, os.cpu_count() or 1))
     if trials < 1 or args.workers < 1:
         raise ConfigError(f"--trials and --workers must be >= 1, got {trials}, {args.workers}")
     check_select(args.select, args.select_seeds)
