@@ -261,7 +261,18 @@ def test_sigterm_stops_a_hanging_fmu_and_cleans_up(faulty, tmp_path) -> None:
 
 
 def test_bench_reports_the_fast_path_with_and_without_isolation(fmus, capsys) -> None:
-    args = ["bench", "--json", "--duration", "0.02", "--repeat", "1", "--isolation-wall", "0.05", "--variant-wall", "0"]
+    args = [
+        "bench",
+        "--json",
+        "--duration",
+        "0.02",
+        "--repeat",
+        "1",
+        "--isolation-wall",
+        "0.05",
+        "--variant-wall",
+        "0",
+    ]
     assert main(args) == 0
     r = json.loads(capsys.readouterr().out)
     assert all(n >= 1 for n in r["isolation_runs"])
