@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import signal
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -17,3 +20,17 @@ def repo() -> Path:
 @pytest.fixture(scope="session")
 def fmus() -> Path:
     return fmus_dir()
+
+
+@pytest.fixture(autouse=True)
+def _default_signal_state() -> Iterator[None]:
+    """Every test starts with Ctrl-C and SIGTERM unblocked and at their default handlers.
+
+    Signal tests send SIGINT to this process; a handler or mask left behind by an earlier
+    test in the same xdist worker would turn them into a hang, so the state is reset here.
+    """
+    if threading.current_thread() is threading.main_thread():
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    yield

@@ -6,6 +6,7 @@ import errno
 import json
 import os
 import signal
+import threading
 from pathlib import Path
 
 import pytest
@@ -328,7 +329,7 @@ def test_in_place_folder_accepts_its_own_and_refuses_others(work: Path) -> None:
 def test_signals_are_held_until_the_block_ends() -> None:
     done = []
     with pytest.raises(KeyboardInterrupt), deferred_signals():
-        os.kill(os.getpid(), signal.SIGINT)
+        signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
         done.append("after the signal")
     assert done == ["after the signal"]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

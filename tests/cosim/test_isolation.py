@@ -187,7 +187,7 @@ def test_ctrl_c_kills_the_worker_and_removes_its_folder(tmp_path: Path, private_
     def interrupt_once_started() -> None:
         while not pid_file.exists():
             time.sleep(0.05)
-        os.kill(os.getpid(), signal.SIGINT)
+        signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
 
     threading.Thread(target=interrupt_once_started, daemon=True).start()
     with pytest.raises(KeyboardInterrupt):

@@ -229,15 +229,16 @@ def _cli_on_a_hanging_fmu(faulty: Path, tmp_path: Path, stop: signal.Signals) ->
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     cfg = rig(faulty, tmp_path, "hang.fmu")
-    env = {**os.environ, "TMPDIR": str(tmp)}
+    hanging = tmp_path / "hanging"  # the FMU creates it as its endless fmi2DoStep begins
+    env = {**os.environ, "TMPDIR": str(tmp), "FAULT_FMU_HANG_MARK": str(hanging)}
     cmd = [sys.executable, "-m", "vco_cosim", "run", str(cfg), "--out", str(tmp_path / "out")]
     proc = subprocess.Popen(cmd, env=env, cwd=ROOT, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 120
-        while not list(tmp.glob("vco-cosim-run-*/vco-cosim-structure-*")):
+        deadline = time.monotonic() + 300
+        while not hanging.exists():
             assert proc.poll() is None and time.monotonic() < deadline
             time.sleep(0.1)
-        time.sleep(1.0)  # the structure is past t = 0.01 s, in its endless fmi2DoStep
+        assert list(tmp.glob("vco-cosim-run-*/vco-cosim-structure-*"))
         proc.send_signal(stop)
         _, err = proc.communicate(timeout=60)
     finally:

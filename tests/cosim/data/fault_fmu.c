@@ -13,6 +13,7 @@
  */
 #include <math.h>
 #include <signal.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -42,6 +43,10 @@ static void misbehave(void)
     raise(SIGSEGV); /* should the write not fault */
 #elif FAULT_KIND == 2
     volatile unsigned long spin = 0;
+    const char *mark = getenv("FAULT_FMU_HANG_MARK"); /* tells a test the hang has begun */
+    FILE *f = mark ? fopen(mark, "w") : NULL;
+    if (f)
+        fclose(f);
     for (;;)
         ++spin;
 #else
