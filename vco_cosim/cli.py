@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import os
 import signal
 import sys
 import threading
@@ -38,6 +39,7 @@ class Command(NamedTuple):
     name: str
     module: str
     help: str
+    light: bool = False  # no linear algebra: one BLAS thread starts faster (inspect ~1.4x CPU)
 
 
 #: The commands, in the order `vco-cosim --help` lists them (a test checks that each entry
@@ -48,14 +50,22 @@ COMMANDS: tuple[Command, ...] = (
         "demo",
         "the main job on built-in defaults: LQR-Manual on the RCO rig under white noise",
     ),
-    Command("fmus", "fmus", "list the library FMUs with their roles, ports and parameters"),
+    Command(
+        "fmus", "fmus", "list the library FMUs with their roles, ports and parameters", light=True
+    ),
     Command(
         "inspect",
         "inspect",
         "show the variables, causalities, FMI types and default experiment of any FMU",
+        light=True,
     ),
     Command("build-fmus", "build_fmus", BUILD_FMUS_HELP),
-    Command("presets", "presets", "list the structure, actuator and rig presets a config can name"),
+    Command(
+        "presets",
+        "presets",
+        "list the structure, actuator and rig presets a config can name",
+        light=True,
+    ),
     Command(
         "run", "run", "run one rig configuration (TOML) and write time series, summary and plots"
     ),
@@ -221,7 +231,10 @@ def _run(argv: Sequence[str] | None, label: list[str]) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv:
         argv = [DEFAULT_COMMAND]
-    parser, module = build_parser(_chosen(argv))
+    chosen = _chosen(argv)
+    if chosen is not None and chosen.light and "numpy" not in sys.modules:
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy starts its pool
+    parser, module = build_parser(chosen)
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
