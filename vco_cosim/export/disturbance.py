@@ -15,7 +15,14 @@ from pathlib import Path
 import numpy as np
 
 from vco_cosim.errors import BuildError
-from vco_cosim.export.fmu import C_DIR, FMI2_HEADERS, STEP_RTOL, check_fmu, run_gcc
+from vco_cosim.export.fmu import (
+    C_DIR,
+    FMI2_HEADERS,
+    STEP_RTOL,
+    UNSUPPORTED_FMI2,
+    check_fmu,
+    run_gcc,
+)
 from vco_cosim.fmu.build import _zip_folder
 
 MODEL_IDENTIFIER = "vco_disturbance"
@@ -76,7 +83,8 @@ def disturbance_fmu_bytes(samples: np.ndarray, step: float) -> bytes:
         root = Path(tmp) / "fmu"
         sources = root / "sources"
         sources.mkdir(parents=True)
-        shutil.copy2(C_DIR / "dist_fmi2.c", sources / "dist_fmi2.c")
+        for name in ("dist_fmi2.c", UNSUPPORTED_FMI2):
+            shutil.copy2(C_DIR / name, sources / name)
         for header in sorted(FMI2_HEADERS.glob("fmi2*.h")):
             shutil.copy2(header, sources / header.name)
         (sources / "dist_config.h").write_text(

@@ -21,6 +21,8 @@ from vco_cosim.errors import BuildError
 from vco_cosim.fmu.build import CFLAGS, _zip_folder
 
 C_DIR = Path(__file__).parent / "c"
+#: the FMI 2.0 stubs both exported FMI 2 wrappers include
+UNSUPPORTED_FMI2 = "fmi2_unsupported.h"
 FMI2_HEADERS = Path(__file__).parents[1] / "fmu" / "c"
 #: |h - k Ts| <= RTOL h: k Ts and the importer's h each carry a few ulps (~1e-16 relative)
 #: of rounding; 1e-9 leaves a wide margin and still rejects any real mismatch of steps.
@@ -57,6 +59,8 @@ def write_sources(controller: Any, sources: Path, fmi: str) -> str:
     (sources / "ctl_config.h").write_text(_config_header(controller.sample_time, guid))
     wrapper = f"ctl_fmi{fmi}.c"
     shutil.copy2(C_DIR / wrapper, sources / wrapper)
+    if fmi == "2":
+        shutil.copy2(C_DIR / UNSUPPORTED_FMI2, sources / UNSUPPORTED_FMI2)
     headers = FMI2_HEADERS if fmi == "2" else fmi3_headers()
     for header in sorted(headers.glob(f"fmi{fmi}*.h")):
         shutil.copy2(header, sources / header.name)
