@@ -197,7 +197,68 @@ class _Logger:
 _INSTANCES = itertools.count(1)
 
 
-class _FmiSlave(Slave):
+class _FmiCalls:
+    """What the FMI 2.0 and 3.0 slaves share: FMI calls marked on the breadcrumb, the
+    error text of a failed call, and the clean-up of the instance and its extracted folder.
+    ``fmi_prefix`` names the standard's functions (``fmi2`` or ``fmi3``)."""
+
+    fmi_prefix = "fmi2"
+    source: str
+    name: str
+    _crumb: Any
+    _crumb_base: int
+    _fmu: Any
+    _tmp: str
+    _initialized: bool
+
+    def _code(self, call: str) -> int:
+        """The breadcrumb code of ``call`` on this slave."""
+        return self._crumb_base | CALL_ID[call]
+
+    def _fmi(self, call: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        """``fn(*args, **kwargs)``, marked on the breadcrumb as the FMI function ``call``."""
+        return breadcrumb.marked(self._crumb, self._code(call), fn)(*args, **kwargs)
+
+    def last_message(self) -> str:
+        raise NotImplementedError
+
+    def _fail(self, what: str, status: int) -> None:
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        raise SimulationError(
+            f"{self.source} ({self.name}): {what} returned {self.fmi_prefix}"
+            f"{label.capitalize()}{self.last_message()}"
+        )
+
+    def _forget_messages(self) -> None:
+        """Drop what the FMU logged (its instance is gone)."""
+
+    def close(self) -> None:
+        fmu, self._fmu = self._fmu, None
+        prefix = self.fmi_prefix
+        if fmu is not None:
+            try:
+                if self._initialized:
+                    terminate = getattr(fmu, f"{prefix}Terminate")
+                    self._fmi(f"{prefix}Terminate", terminate, fmu.component)
+            except Exception:  # terminating a failed instance may fail again
+                pass
+            try:
+                if fmu.component is not None:
+                    self._fmi(f"{prefix}FreeInstance", fmu.freeInstance)
+                else:
+                    self._fmi("dlclose", fmu.freeLibrary)
+            except Exception:
+                pass
+        if self._tmp:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = ""
+            self._forget_messages()
+
+    def __del__(self) -> None:
+        self.close()
+
+
+class _FmiSlave(_FmiCalls, Slave):
     """Common part of the CS and ME slaves: extraction, instance, value access."""
 
     interface = "fmi"
@@ -234,14 +295,6 @@ class _FmiSlave(Slave):
         self._get_real = dll.fmi2GetReal
         self._set_real = dll.fmi2SetReal
 
-    def _code(self, call: str) -> int:
-        """The breadcrumb code of ``call`` on this slave."""
-        return self._crumb_base | CALL_ID[call]
-
-    def _fmi(self, call: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
-        """``fn(*args, **kwargs)``, marked on the breadcrumb as the FMI function ``call``."""
-        return breadcrumb.marked(self._crumb, self._code(call), fn)(*args, **kwargs)
-
     def _marked(self, call: str, fn: Callable[..., Any]) -> Callable[..., Any]:
         return breadcrumb.marked(self._crumb, self._code(call), fn)
 
@@ -261,13 +314,6 @@ class _FmiSlave(Slave):
     @abstractmethod
     def _create(self) -> Any:
         """The fmpy FMU object (FMU2Slave or FMU2Model)."""
-
-    def _fail(self, what: str, status: int) -> None:
-        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
-        raise SimulationError(
-            f"{self.source} ({self.name}): {what} returned fmi2{label.capitalize()}"
-            f"{self.last_message()}"
-        )
 
     def _call(self, what: str, fn: Callable[..., int], *args: Any) -> None:
         try:
@@ -334,28 +380,8 @@ class _FmiSlave(Slave):
 
         return setter
 
-    def close(self) -> None:
-        fmu, self._fmu = self._fmu, None
-        if fmu is not None:
-            try:
-                if self._initialized:
-                    self._fmi("fmi2Terminate", fmu.fmi2Terminate, fmu.component)
-            except Exception:  # terminating a failed instance may fail again
-                pass
-            try:
-                if fmu.component is not None:
-                    self._fmi("fmi2FreeInstance", fmu.freeInstance)
-                else:
-                    self._fmi("dlclose", fmu.freeLibrary)
-            except Exception:
-                pass
-        if self._tmp:
-            shutil.rmtree(self._tmp, ignore_errors=True)
-            self._tmp = ""
-            self._log.forget(self.instance_name)
-
-    def __del__(self) -> None:
-        self.close()
+    def _forget_messages(self) -> None:
+        self._log.forget(self.instance_name)
 
 
 class CoSimSlave(_FmiSlave):

@@ -24,12 +24,12 @@ from vco_cosim.cosim.breadcrumb import TIME
 from vco_cosim.cosim.isolation import temp_root
 from vco_cosim.cosim.slaves import (
     _INSTANCES,
-    _STATUS,
     Getter,
     Setter,
     Slave,
     Variable,
     _cvode_class,
+    _FmiCalls,
     read_description,
 )
 from vco_cosim.errors import FmuError, SimulationError
@@ -174,10 +174,11 @@ class _Arrays:
         return vr, buf
 
 
-class _Fmi3Slave(Slave):
+class _Fmi3Slave(_FmiCalls, Slave):
     """Common part of the FMI 3.0 CS and ME slaves: extraction, instance, value access."""
 
     interface = "fmi3"
+    fmi_prefix = "fmi3"
     can_interpolate_inputs = False
 
     def __init__(self, path: Any, name: str, model_description: Any | None = None) -> None:
@@ -219,13 +220,6 @@ class _Fmi3Slave(Slave):
 
     # --- plumbing ------------------------------------------------------------------------
 
-    def _code(self, call: str) -> int:
-        return self._crumb_base | breadcrumb.CALL_ID[call]
-
-    def _fmi(self, call: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
-        """``fn(*args, **kwargs)``, marked on the breadcrumb as the FMI function ``call``."""
-        return breadcrumb.marked(self._crumb, self._code(call), fn)(*args, **kwargs)
-
     def _raw(self, call: str) -> Callable[..., int]:
         """The FMI function ``call`` of the binary, marked, returning its status."""
         fn = self._marked_calls.get(call)
@@ -242,13 +236,6 @@ class _Fmi3Slave(Slave):
     def last_message(self) -> str:
         """': <the FMU's last error message>' or ''."""
         return f": {self._messages[-1]}" if self._messages else ""
-
-    def _fail(self, what: str, status: int) -> None:
-        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
-        raise SimulationError(
-            f"{self.source} ({self.name}): {what} returned fmi3{label.capitalize()}"
-            f"{self.last_message()}"
-        )
 
     def _call(self, what: str, *args: Any) -> None:
         status = self._raw(what.split("(", 1)[0])(self._comp, *args)
@@ -375,28 +362,6 @@ class _Fmi3Slave(Slave):
         )
         arrays.slots(vrs)
         return arrays
-
-    def close(self) -> None:
-        fmu, self._fmu = self._fmu, None
-        if fmu is not None:
-            try:
-                if self._initialized:
-                    self._fmi("fmi3Terminate", fmu.fmi3Terminate, fmu.component)
-            except Exception:  # terminating a failed instance may fail again
-                pass
-            try:
-                if fmu.component is not None:
-                    self._fmi("fmi3FreeInstance", fmu.freeInstance)
-                else:
-                    self._fmi("dlclose", fmu.freeLibrary)
-            except Exception:
-                pass
-        if self._tmp:
-            shutil.rmtree(self._tmp, ignore_errors=True)
-            self._tmp = ""
-
-    def __del__(self) -> None:
-        self.close()
 
 
 class _SharedArrays(_Arrays):
