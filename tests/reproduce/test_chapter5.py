@@ -78,3 +78,43 @@ def test_adaptive_still_beats_conventional_with_20_db_sensor_noise():
     assert len(paired) == 2 and all(r["sensor_noise"] == "20 dB SNR" for r in paired)
     for r in paired:
         assert r["ours"] < -r["sem"], r
+
+
+@pytest.mark.parametrize("label", ["S1", "S2"])  # the linear rig loop, the FMU master
+def test_none_true_acceleration_does_not_depend_on_the_sensor_noise(label):
+    """Why the table with sensor noise reuses the uncontrolled runs of the table without:
+    the same disturbance record, and no controller to see the noise."""
+    import numpy as np
+
+    from vco_cosim.reproduce.chapter5 import H, _Case, band_limited
+
+    case = _Case.get(label, 0.1)
+    dist = 3.0 * band_limited(int(round(0.1 / H)), 2)
+    clean = np.asarray(case.run(None, dist, 2, 0.0)["acceleration_true"])
+    noisy = case.run(None, dist, 2, 0.5)
+    np.testing.assert_array_equal(np.asarray(noisy["acceleration_true"]), clean)
+    if label == "S2":  # the noise does reach the measured signal
+        assert np.max(np.abs(noisy["acceleration"].to_numpy() - clean)) > 0.1
+
+
+def test_noisy_table_takes_the_uncontrolled_trials_of_the_clean_one():
+    from vco_cosim.reproduce.chapter5 import run_table, run_tables
+
+    opts = {"structures": ["S1"], "trials": 2, "noise_trials": 3, "duration": 0.2, "workers": 1}
+    (clean, _), (noisy, _) = run_tables(opts, (None, 20.0))
+    alone, _ = run_table(opts, 20.0)  # no clean table: "none" runs with the noise
+    none = [[r for r in rows if r["controller"] == "none"][0] for rows in (clean, noisy, alone)]
+    assert none[1]["trials"] == 3 and none[1]["ours"] == pytest.approx(none[2]["ours"], rel=1e-14)
+    rest = [(r["controller"], r["ours"]) for r in noisy if r["controller"] != "none"]
+    assert rest == [(r["controller"], r["ours"]) for r in alone if r["controller"] != "none"]
+
+
+@pytest.mark.slow
+def test_pool_gives_the_rows_of_one_process():
+    """Longest jobs first in two processes, gathered in the jobs' order: the same table."""
+    from vco_cosim.reproduce.chapter5 import run_tables
+
+    opts = {"structures": ["S1", "S3"], "trials": 2, "duration": 0.2}
+    one = run_tables({**opts, "workers": 1}, (None, 20.0))
+    two = run_tables({**opts, "workers": 2}, (None, 20.0))
+    assert [t[0] for t in one] == [t[0] for t in two]

@@ -230,12 +230,18 @@ class AdaptiveLQRController:
 
     def _set_gain(self, theta: np.ndarray) -> None:
         self._theta_applied = np.asarray(theta, dtype=float).copy()
-        k = self.gain(theta)
-        h = 0.5 * self.sample_time
-        n = self._obs_a.shape[0]
-        self._k = k[0].copy()
-        self._m_inv = gauss_jordan_inverse(np.eye(n) - h * (self._obs_a + self._obs_bu @ k))
+        self._m_inv = None  # built by the next step (compiled loops never need it)
         self._version += 1
+
+    def _observer_gain(self) -> np.ndarray:
+        """(I - T/2 (A_o + B_u K))^-1 of the applied gain (and K itself in ``_k``)."""
+        if self._m_inv is None:
+            k = self.gain(self._theta_applied)
+            h = 0.5 * self.sample_time
+            n = self._obs_a.shape[0]
+            self._k = k[0].copy()
+            self._m_inv = gauss_jordan_inverse(np.eye(n) - h * (self._obs_a + self._obs_bu @ k))
+        return self._m_inv
 
     # --- the block ---------------------------------------------------------------------
 
@@ -291,7 +297,7 @@ class AdaptiveLQRController:
         if not math.isfinite(y):
             raise SimulationError(f"controller input y is not finite ({plain(y)})")
         h = 0.5 * self.sample_time
-        x_hat = self._m_inv @ (self._s + h * self.L[:, 0] * y)
+        x_hat = self._observer_gain() @ (self._s + h * self.L[:, 0] * y)
         u = float(self._k @ x_hat)
         self._s = x_hat + h * (self._obs_a @ x_hat + self.L[:, 0] * y + self._obs_bu[:, 0] * u)
         self._acc += y * y

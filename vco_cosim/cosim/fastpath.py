@@ -63,13 +63,13 @@ class CRecord(ctypes.Structure):
     _fields_ = [(name, _PD) for name in RECORD_SIGNALS]
 
 
-def loop_source() -> Path:
-    """One C file: the kernel's header and source, then the loop (their includes of the
-    header dropped), written once per content into the kernel cache folder."""
-    parts = [path.read_text() for path in (*cexport.kernel_sources(), SOURCE)]
+def loop_source(source: Path = SOURCE, stem: str = "fastloop") -> Path:
+    """One C file: the kernel's header and source, then the loop ``source`` (their includes
+    of the header dropped), written once per content into the kernel cache folder."""
+    parts = [path.read_text() for path in (*cexport.kernel_sources(), source)]
     text = "\n".join(_KERNEL_INCLUDE.sub("", part) for part in parts)
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
-    path = cache_dir() / "src" / f"fastloop-{digest}.c"
+    path = cache_dir() / "src" / f"{stem}-{digest}.c"
     if not (path.is_file() and path.read_text() == text):
         write_text(path, text)
     return path
@@ -106,6 +106,12 @@ def load_library() -> Any | None:
         POINTER(c_int),
         c_void_p,
     ]
+    declare_kernel(lib)
+    return lib
+
+
+def declare_kernel(lib: Any) -> None:
+    """The ctypes signatures of the controller kernel's functions in a loaded library."""
     lib.vco_ctl_struct_size.restype = c_long
     lib.vco_ctl_init.restype = c_int
     lib.vco_ctl_init.argtypes = [c_void_p, _PD, c_long]
@@ -113,7 +119,6 @@ def load_library() -> Any | None:
     lib.vco_ctl_adaptive_take_sum.restype = c_double
     lib.vco_ctl_adaptive_take_sum.argtypes = [c_void_p]
     lib.vco_ctl_adaptive_apply.argtypes = [c_void_p, _PD]
-    return lib
 
 
 def c_slave(handles: dict[str, int], out_vr: list[int], in_vr: list[int]) -> CSlave:

@@ -45,7 +45,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from vco_cosim.reproduce import Reproduction, reproduction
 
@@ -121,18 +120,14 @@ class _Case:
             cls._cache[key] = _Case(label, duration)
         return cls._cache[key]
 
-    def run(self, ctrl: Any, dist: np.ndarray, seed: int, noise_std: float) -> pd.DataFrame:
-        """One run: the master's columns (acceleration = measured, _true = without noise)."""
-        from vco_cosim.tuning.adaptive import run_adaptive_fmu, run_adaptive_linear
-        from vco_cosim.tuning.linear_rig import simulate_linear
+    def run(self, ctrl: Any, dist: np.ndarray, seed: int, noise_std: float) -> Any:
+        """One run: ``acceleration_true`` (without the sensor noise), and on the FMU rigs the
+        master's other columns."""
+        from vco_cosim.tuning.adaptive import run_adaptive_fmu
 
         adaptive = getattr(ctrl, "kind", "") == "adaptive-lqr"
         if self.lin is not None:
-            if adaptive:
-                return run_adaptive_linear(self.lin, ctrl, seed=seed, noise_std=noise_std,
-                                           disturbance=dist)  # fmt: skip
-            return pd.DataFrame(simulate_linear(self.lin, ctrl, seed=seed, noise_std=noise_std,
-                                                dist=dist))  # fmt: skip
+            return self._run_linear(ctrl, dist, seed, noise_std)
         if adaptive:
             return run_adaptive_fmu(self.rig, ctrl, self.duration, seed=seed,
                                     noise_std=noise_std, disturbance=dist)  # fmt: skip
@@ -140,6 +135,27 @@ class _Case:
 
         res = simulate(self.rig, ctrl, self.duration, H, dist, seed=seed, noise_std=noise_std)
         return res.data
+
+    def _run_linear(self, ctrl: Any, dist: np.ndarray, seed: int, noise_std: float) -> Any:
+        """The linear rig with the controller's C kernel (tuning/rig_loop.py), only the true
+        acceleration recorded; the general fast paths where that loop cannot run."""
+        from vco_cosim.tuning.adaptive import run_adaptive_linear
+        from vco_cosim.tuning.linear_rig import simulate_linear
+        from vco_cosim.tuning.rig_loop import run_rig_loop, sensor_noise_of
+
+        n = self.lin.n_steps(self.duration)
+        adaptive = getattr(ctrl, "kind", "") == "adaptive-lqr"
+        if adaptive:
+            ctrl.require_samples(n)
+        noise = sensor_noise_of(self.lin, n, seed, noise_std)
+        rec = run_rig_loop(self.lin, ctrl, dist, noise, ("acceleration_true",))
+        if rec is not None:
+            return rec
+        if adaptive:
+            return run_adaptive_linear(self.lin, ctrl, seed=seed, noise_std=noise_std,
+                                       disturbance=dist)  # fmt: skip
+        return simulate_linear(self.lin, ctrl, seed=seed, noise_std=noise_std, dist=dist,
+                               columns=("acceleration_true",))  # fmt: skip
 
 
 def controllers(seed: int, a: float | None = None) -> dict[str, Any]:
@@ -191,8 +207,10 @@ def calibrate(label: str, duration: float, thesis_open: float) -> tuple[float, f
 
 
 def run_trial(job: tuple) -> dict[str, Any]:
-    """All controllers on one structure for one trial (one disturbance record)."""
-    label, duration, trial, scale, noise_std, a = job
+    """The controllers ``names`` (default: all) on one structure for one trial (one
+    disturbance record)."""
+    label, duration, trial, scale, noise_std, a, *rest = job
+    names = tuple(rest[0]) if rest else CONTROLLERS
     from vco_cosim.tuning.linear_rig import limit_blas_threads
 
     limit_blas_threads(1)
@@ -201,8 +219,10 @@ def run_trial(job: tuple) -> dict[str, Any]:
     dist = scale * band_limited(n, trial)
     out: dict[str, Any] = {"structure": label, "trial": trial, "L": {}, "sum": {}, "theta": {}}
     for name, ctrl in controllers(trial, a).items():
+        if name not in names:
+            continue
         data = case.run(ctrl, dist, trial, noise_std)
-        y = data["acceleration_true"].to_numpy()
+        y = np.asarray(data["acceleration_true"], dtype=float)
         out["sum"][name] = _sum_l(y)
         out["L"][name] = (np.reshape(y[: (y.size // 1000) * 1000], (-1, 1000)) ** 2).sum(1) / FS
         if name in ADAPTIVE:
@@ -211,6 +231,10 @@ def run_trial(job: tuple) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- the table
+
+#: relative CPU cost of one run per structure (the FMU rigs S2, S3 are the long ones), for
+#: submitting the longest jobs first
+RUN_COST = {"S1": 1.0, "S2": 4.0, "S3": 5.0, "S4": 1.5, "S5": 1.3}
 
 
 def sizes(options: dict[str, Any]) -> dict[str, Any]:
@@ -223,31 +247,81 @@ def sizes(options: dict[str, Any]) -> dict[str, Any]:
 
 def run_table(options: dict[str, Any], snr_db: float | None) -> tuple[list[dict], dict]:
     """Trials of every structure; rows of Table 5.3 and the per-interval L̂ traces."""
+    return run_tables(options, (snr_db,))[0]
+
+
+def _trials(options: dict[str, Any], snr_db: float | None) -> int:
     size = sizes(options)
     if snr_db is not None and not options.get("quick"):
-        size["trials"] = int(options.get("noise_trials", 10))
+        return int(options.get("noise_trials", 10))
+    return size["trials"]
+
+
+def run_tables(
+    options: dict[str, Any], snrs: tuple[float | None, ...]
+) -> list[tuple[list[dict], dict]]:
+    """:func:`run_table` for each sensor-noise setting, all trials in one process pool.
+
+    With sensor noise the ``none`` controller ignores the sensor, so its true acceleration
+    is that of the run without noise on the same disturbance record: a trial the table
+    without noise runs too is not run again (tests/reproduce/test_chapter5.py)."""
+    size = sizes(options)
     labels = list(options.get("structures", PRESETS))
-    jobs = []
-    for label in labels:
-        scale, rms_c = calibrate(label, size["duration"], THESIS_53[label][0])
-        std = 0.0 if snr_db is None else scale * rms_c * 10.0 ** (-snr_db / 20.0)
-        jobs += [(label, size["duration"], t, scale, std, options.get("a"))
-                 for t in range(size["trials"])]  # fmt: skip
+    calib = {lb: calibrate(lb, size["duration"], THESIS_53[lb][0]) for lb in labels}
+    clean = set()
+    if None in snrs:
+        clean = {(lb, t) for lb in labels for t in range(_trials(options, None))}
+    jobs: list[tuple] = []
+    table_of: list[int] = []
+    for index, snr_db in enumerate(snrs):
+        for label in labels:
+            scale, rms_c = calib[label]
+            std = 0.0 if snr_db is None else scale * rms_c * 10.0 ** (-snr_db / 20.0)
+            for t in range(_trials(options, snr_db)):
+                reuse = snr_db is not None and (label, t) in clean
+                names = tuple(c for c in CONTROLLERS if not (reuse and c == "none"))
+                jobs.append((label, size["duration"], t, scale, std, options.get("a"), names))
+                table_of.append(index)
     results = _map(jobs, size["workers"])
-    return _rows(results, labels, snr_db), _traces(results, labels)
+    per_table = [[r for r, i in zip(results, table_of, strict=True) if i == index]
+                 for index in range(len(snrs))]  # fmt: skip
+    clean_results = per_table[snrs.index(None)] if None in snrs else []
+    tables = []
+    for snr_db, mine in zip(snrs, per_table, strict=True):
+        _fill_none(mine, clean_results)
+        tables.append((_rows(mine, labels, snr_db), _traces(mine, labels)))
+    return tables
+
+
+def _fill_none(results: list[dict], clean: list[dict]) -> None:
+    """The ``none`` entries a noisy trial did not run, from the same trial without noise."""
+    ref = {(r["structure"], r["trial"]): r for r in clean}
+    for r in results:
+        if "none" not in r["sum"]:
+            src = ref[(r["structure"], r["trial"])]
+            r["sum"]["none"], r["L"]["none"] = src["sum"]["none"], src["L"]["none"]
+
+
+def _job_cost(job: tuple) -> float:
+    """Expected relative CPU time of a job: the structure's cost per run x the runs."""
+    names = job[6] if len(job) > 6 else CONTROLLERS
+    return RUN_COST.get(job[0], 1.0) * len(names)
 
 
 def _map(jobs: list[tuple], workers: int) -> list[dict]:
+    """run_trial of every job, in the jobs' order; the longest submitted first."""
     if workers <= 1:
         return [run_trial(j) for j in jobs]
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
+    order = sorted(range(len(jobs)), key=lambda i: -_job_cost(jobs[i]))
     old = os.environ.get("OPENBLAS_NUM_THREADS")
     os.environ["OPENBLAS_NUM_THREADS"] = "1"
     try:
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
-            return list(ex.map(run_trial, jobs))
+            futures = {i: ex.submit(run_trial, jobs[i]) for i in order}
+            return [futures[i].result() for i in range(len(jobs))]
     finally:
         if old is None:
             os.environ.pop("OPENBLAS_NUM_THREADS", None)
@@ -323,9 +397,8 @@ def plot_traces(traces: dict, path: Path) -> Path:
 @reproduction("table5.3", "Sum of the performance index (5.7): VCO-LQR-C vs VCO-LQR-A on S1-S5")
 def table_5_3(out_dir: Path, options: dict[str, Any]) -> Reproduction:
     t0 = time.perf_counter()
-    rows, traces = run_table(options, None)
+    (rows, traces), (rows_n, traces_n) = run_tables(options, (None, 20.0))
     figs = [plot_traces(traces, out_dir / "fig5_3to7_index.png")]
-    rows_n, traces_n = run_table(options, 20.0)
     figs.append(plot_traces(traces_n, out_dir / "fig5_sensor_noise_index.png"))
     size = sizes(options)
     notes = [
@@ -370,7 +443,7 @@ def guard_rows(duration: float, trials: int) -> list[dict[str, Any]]:
             for t in range(trials):
                 ctrl = design_controller("adaptive-lqr", {**params, "seed": t, "guard": guard}, H)
                 data = case.run(ctrl, scale * band_limited(n, t), t, 0.0)
-                y = data["acceleration_true"].to_numpy()
+                y = np.asarray(data["acceleration_true"], dtype=float)
                 diverged += int(len(y) < n or not np.all(np.isfinite(y)))
                 sums.append(_sum_l(y) if len(y) == n else math.inf)
                 rejected += int(ctrl.history["guard_rejected"].sum())

@@ -5,7 +5,9 @@ Tustin compensator of its current gain (:meth:`AdaptiveLQRController.linear_matr
 so each m-sample interval runs on a compiled loop and the state carries over:
 
 - :func:`run_adaptive_linear` - a linear time-invariant rig (:mod:`.linear_rig`): the
-  exact sampled-data closed loop of each interval, simulated by the ``dss`` kernel;
+  rig's sampled step with the block's C kernel in one compiled loop (:mod:`.rig_loop`),
+  window by window like the FMU loop below; without a compiler the exact sampled-data
+  closed loop of each interval, simulated by the ``dss`` kernel;
 - :func:`run_adaptive_fmu` - any FMU rig (also time-varying, S2/S3): the master's compiled
   loop (:mod:`vco_cosim.cosim.fastpath`) with the block's C kernel, interval by interval,
   the Python block closing each evaluation (fastpath.window_runner).
@@ -58,11 +60,26 @@ def run_adaptive_linear(
 
     ``disturbance``: samples d_0..d_n instead of the rig's signal (the noise keeps its seed).
     """
+    from vco_cosim.tuning.rig_loop import run_rig_loop, sensor_noise_of
+
     n = lin.n_steps(duration)
     controller.require_samples(n)
-    dist, noise = lin.signals(n, lin.seed if seed is None else seed, noise_std)
-    if disturbance is not None:
-        dist = _checked(disturbance, n)
+    seed = lin.seed if seed is None else seed
+    if disturbance is None:
+        dist, noise = lin.signals(n, seed, noise_std)
+    else:
+        dist, noise = _checked(disturbance, n), sensor_noise_of(lin, n, seed, noise_std)
+    rec = run_rig_loop(lin, controller, dist, noise, COLUMNS)
+    if rec is not None:
+        return _frame(lin.h, dist, rec, rec["acceleration_true"].size)
+    return _adaptive_intervals(lin, controller, dist, noise)
+
+
+def _adaptive_intervals(
+    lin: LinearRig, controller: Any, dist: np.ndarray, noise: np.ndarray
+) -> pd.DataFrame:
+    """The closed loop of each interval's Tustin realisation on the ``dss`` kernel."""
+    n = noise.size
     exc = excitation(dist, noise)
     controller.reset()
     nr = lin.model.order

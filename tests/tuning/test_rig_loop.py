@@ -1,0 +1,85 @@
+"""The linear rig closed with the C controller kernel equals the FMU co-simulation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vco_cosim.control.design import design_controller
+from vco_cosim.cosim.config import RigConfig
+from vco_cosim.cosim.master import simulate
+from vco_cosim.cosim.rig import build_rig
+from vco_cosim.tuning.linear_rig import LinearRig, simulate_linear
+from vco_cosim.tuning.rig_loop import COLUMNS, run_rig_loop, sensor_noise_of
+
+TS = 5e-5
+#: relative to max |.| of the FMU run: the loop reproduces the FMUs' doStep and runs the
+#: master's controller kernel, so only rounding is left (as tests/tuning/test_linear_rig.py)
+TOL = 1e-11
+LQR = design_controller("lqr", {"Q": [1.0, 1.0, 1.5, 1.0], "R": 1e-4}, TS)
+
+
+def config(preset: str, noise: float, bound: float = 1e6) -> RigConfig:
+    return RigConfig.from_dict(
+        {
+            "simulation": {"step": TS, "duration": 0.2, "seed": 7, "divergence_bound": bound},
+            "structure": {"preset": preset},
+            "actuator": {"preset": "proof-mass"},
+            "disturbance": {"kind": "white-noise", "variance": 1.0},
+            "sensor": {"noise_std": noise},
+        }
+    )
+
+
+def loop_run(lin: LinearRig, controller, seed: int, columns=COLUMNS) -> dict:
+    dist, noise = lin.signals(lin.n_steps(), seed)
+    return run_rig_loop(lin, controller, dist, noise, columns)
+
+
+@pytest.mark.parametrize(("preset", "noise"), [("rco", 0.3), ("s4", 0.0)])
+@pytest.mark.parametrize("kind", ["none", "lqr", "smc"])
+def test_rig_loop_equals_fmu_cosimulation(preset, noise, kind):
+    ctrl = {"none": None, "lqr": LQR, "smc": design_controller("smc", {}, TS)}[kind]
+    cfg = config(preset, noise)
+    with build_rig(cfg) as rig:
+        ref = simulate(rig, ctrl, cfg.duration, TS, seed=11).data
+    fast = loop_run(LinearRig.from_config(cfg), ctrl, 11)
+    assert fast["acceleration_true"].size == len(ref)
+    for col in COLUMNS:
+        r = ref[col].to_numpy()
+        scale = max(np.max(np.abs(r)), 1e-300)
+        assert np.max(np.abs(fast[col] - r)) <= TOL * scale, col
+
+
+def test_columns_subset_and_the_noise_without_the_disturbance_draw():
+    lin = LinearRig.from_config(config("s1", 0.2))
+    full = loop_run(lin, LQR, 3)
+    part = loop_run(lin, LQR, 3, ("force", "acceleration_true"))
+    assert set(part) == {"force", "acceleration_true"}
+    for col in part:
+        np.testing.assert_array_equal(part[col], full[col])
+    _, noise = lin.signals(lin.n_steps(), 3)
+    np.testing.assert_array_equal(sensor_noise_of(lin, lin.n_steps(), 3, None), noise)
+    with pytest.raises(ValueError, match="unknown columns"):
+        loop_run(lin, LQR, 3, ("speed",))
+
+
+def test_divergence_stops_where_the_dss_path_stops():
+    lin = LinearRig.from_config(config("s1", 0.0, bound=0.5))
+    fast = loop_run(lin, None, 4)
+    ref = simulate_linear(lin, None, seed=4)
+    stop = int(np.argmax(np.isnan(ref["acceleration_true"])))
+    assert 0 < stop < lin.n_steps()  # the bound is reached within the run
+    assert fast["acceleration_true"].size == stop
+    assert abs(fast["acceleration_true"][-1]) > 0.5
+
+
+def test_a_controller_without_a_kernel_is_left_to_the_caller():
+    class Gain:  # a user's own Python block: no C kernel
+        sample_time = TS
+
+        def step(self, y: float) -> float:
+            return -y
+
+    lin = LinearRig.from_config(config("s1", 0.0))
+    assert loop_run(lin, Gain(), 1) is None
