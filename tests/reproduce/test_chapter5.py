@@ -94,7 +94,7 @@ def test_none_true_acceleration_does_not_depend_on_the_sensor_noise(label):
     noisy = case.run(None, dist, 2, 0.5)
     np.testing.assert_array_equal(np.asarray(noisy["acceleration_true"]), clean)
     if label == "S2":  # the noise does reach the measured signal
-        assert np.max(np.abs(noisy["acceleration"].to_numpy() - clean)) > 0.1
+        assert np.max(np.abs(np.asarray(noisy["acceleration"]) - clean)) > 0.1
 
 
 def test_noisy_table_takes_the_uncontrolled_trials_of_the_clean_one():

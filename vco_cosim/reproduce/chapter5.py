@@ -121,20 +121,17 @@ class _Case:
         return cls._cache[key]
 
     def run(self, ctrl: Any, dist: np.ndarray, seed: int, noise_std: float) -> Any:
-        """One run: ``acceleration_true`` (without the sensor noise), and on the FMU rigs the
-        master's other columns."""
-        from vco_cosim.tuning.adaptive import run_adaptive_fmu
-
-        adaptive = getattr(ctrl, "kind", "") == "adaptive-lqr"
+        """One run: the columns ``acceleration_true`` (without the sensor noise) and, on the
+        FMU rigs, ``acceleration`` (measured)."""
         if self.lin is not None:
             return self._run_linear(ctrl, dist, seed, noise_std)
-        if adaptive:
-            return run_adaptive_fmu(self.rig, ctrl, self.duration, seed=seed,
-                                    noise_std=noise_std, disturbance=dist)  # fmt: skip
-        from vco_cosim.cosim.master import simulate
+        from vco_cosim.tuning.adaptive import run_kernel_fmu
 
-        res = simulate(self.rig, ctrl, self.duration, H, dist, seed=seed, noise_std=noise_std)
-        return res.data
+        if getattr(ctrl, "kind", "") == "adaptive-lqr":
+            ctrl.require_samples(int(round(self.duration / H)))
+        rec, rows = run_kernel_fmu(self.rig, ctrl, self.duration, seed=seed,
+                                   noise_std=noise_std, disturbance=dist)  # fmt: skip
+        return {k: rec[k][:rows] for k in ("acceleration_true", "acceleration")}
 
     def _run_linear(self, ctrl: Any, dist: np.ndarray, seed: int, noise_std: float) -> Any:
         """The linear rig with the controller's C kernel (tuning/rig_loop.py), only the true

@@ -110,30 +110,58 @@ def run_adaptive_fmu(
     disturbance: np.ndarray | None = None,
 ) -> pd.DataFrame:
     """VCO-LQR-A on an FMU rig with the master's compiled loop, interval by interval."""
+    h = float(rig.step)
+    controller.require_samples(int(round(duration / h)))
+    if getattr(controller, "kind", "") != "adaptive-lqr":
+        raise SimulationError("run_adaptive_fmu runs an adaptive-lqr block (its C kernel)")
+    rec, rows = run_kernel_fmu(rig, controller, duration, seed=seed, noise_std=noise_std,
+                               disturbance=disturbance)  # fmt: skip
+    return _frame(h, rec["disturbance"], rec, rows)
+
+
+def run_kernel_fmu(
+    rig: Any,
+    controller: Any | None,
+    duration: float,
+    *,
+    seed: int | None = None,
+    noise_std: float | None = None,
+    disturbance: np.ndarray | None = None,
+) -> tuple[dict[str, np.ndarray], int]:
+    """A controller with a C kernel (None: passive) on an FMU rig with the master's compiled
+    loop in one pass (VCO-LQR-A window by window, its block closing the evaluations): the
+    record (``disturbance`` d_0..d_n and :data:`COLUMNS`) and its rows up to a divergence.
+
+    ``disturbance``: samples d_0..d_n instead of the rig's signal (not drawn then; the
+    noise keeps its seed)."""
     from vco_cosim.cosim import fastpath
     from vco_cosim.cosim.signals import disturbance_samples, rng_streams, sensor_noise
 
     h = float(rig.step)
     n = int(round(duration / h))
-    controller.require_samples(n)
     d_rng, s_rng = rng_streams(rig.seed if seed is None else seed)
-    dist = disturbance_samples(rig.disturbance, n, h, d_rng, rig.band)
+    if disturbance is None:
+        dist = disturbance_samples(rig.disturbance, n, h, d_rng, rig.band)
+    else:
+        dist = _checked(disturbance, n)
     std = rig.sensor_noise_std if noise_std is None else float(noise_std)
     noise = sensor_noise(std, n, s_rng)
-    if disturbance is not None:
-        dist = _checked(disturbance, n)
     rec = {k: np.full(n, np.nan) for k in ("disturbance", *COLUMNS)}
     rig.start(0.0)
+    if controller is None:
+        from vco_cosim.cosim.master import NullController
+
+        controller = NullController(h)
     controller.reset()
     lib = fastpath.load_library()
     handles = [s.fmi_handles() for s in rig.slaves]
     if lib is None or any(hd is None for hd in handles):
-        raise SimulationError("run_adaptive_fmu needs FMI CS slaves and the compiled loop")
+        raise SimulationError("run_kernel_fmu needs FMI CS slaves and the compiled loop")
     s_c, a_c = _c_slaves(rig, handles, fastpath)
     params = fastpath.kernel_params(controller)
     kernel = None if params is None else fastpath.kernel_controller(lib, params)
-    if kernel is None or not kernel.adaptive:
-        raise SimulationError("run_adaptive_fmu runs an adaptive-lqr block (its C kernel)")
+    if kernel is None:
+        raise SimulationError("run_kernel_fmu runs a controller with a C kernel")
 
     def steps(k0: int, k1: int, j0: int, d: np.ndarray, nz: np.ndarray) -> Any:
         return fastpath.run_chunk(  # the arrays from row j0 = k0 on
@@ -144,10 +172,10 @@ def run_adaptive_fmu(
     run = fastpath.window_runner(kernel, controller, steps)
     status, k_stop, _, _ = run(0, n, 0, dist, noise)
     if status == fastpath.DIVERGED:
-        return _frame(h, dist, rec, k_stop + 1)
+        return rec, k_stop + 1
     if status != fastpath.DONE:
         raise SimulationError(f"FMI error in the compiled loop at step {k_stop}")
-    return _frame(h, dist, rec, n)
+    return rec, n
 
 
 def _checked(disturbance: np.ndarray, n: int) -> np.ndarray:
