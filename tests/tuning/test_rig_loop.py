@@ -19,10 +19,11 @@ TOL = 1e-11
 LQR = design_controller("lqr", {"Q": [1.0, 1.0, 1.5, 1.0], "R": 1e-4}, TS)
 
 
-def config(preset: str, noise: float, bound: float = 1e6) -> RigConfig:
+def config(preset: str, noise: float, bound: float = 1e6, duration: float = 0.2) -> RigConfig:
+    sim = {"step": TS, "duration": duration, "seed": 7, "divergence_bound": bound}
     return RigConfig.from_dict(
         {
-            "simulation": {"step": TS, "duration": 0.2, "seed": 7, "divergence_bound": bound},
+            "simulation": sim,
             "structure": {"preset": preset},
             "actuator": {"preset": "proof-mass"},
             "disturbance": {"kind": "white-noise", "variance": 1.0},
@@ -83,3 +84,45 @@ def test_a_controller_without_a_kernel_is_left_to_the_caller():
 
     lin = LinearRig.from_config(config("s1", 0.0))
     assert loop_run(lin, Gain(), 1) is None
+
+
+def _history_cols(ctrl) -> np.ndarray:
+    cols = [f"theta_next_{i}" for i in range(4)]
+    return ctrl.history[cols].to_numpy()
+
+
+def test_guarded_adaptive_is_tuned_by_the_block_window_by_window():
+    """With the guard the block decides (its eigenvalue test), as in the master's loop."""
+    from vco_cosim.tuning.adaptive import run_adaptive_linear
+
+    params = {"a": 1e6, "d": 20.0, "lower": -30.0, "upper": 30.0, "seed": 0, "guard": True}
+    cfg = config("s1", 0.0, duration=0.4)  # 4 iterations
+    ref_ctrl = design_controller("adaptive-lqr", params, TS)
+    with build_rig(cfg) as rig:
+        simulate(rig, ref_ctrl, cfg.duration, TS, seed=2)
+    ctrl = design_controller("adaptive-lqr", params, TS)
+    run_adaptive_linear(LinearRig.from_config(cfg), ctrl, seed=2)
+    assert ctrl.history["guard_rejected"].any()
+    assert list(ctrl.history["guard_rejected"]) == list(ref_ctrl.history["guard_rejected"])
+    np.testing.assert_allclose(_history_cols(ctrl), _history_cols(ref_ctrl), atol=1e-10)
+
+
+def test_self_tuned_adaptive_replays_the_windows_before_a_divergence():
+    """The kernel tunes itself; after a divergence the block holds the complete windows."""
+    from vco_cosim.tuning.adaptive import run_adaptive_linear
+
+    params = {"a": 0.05, "seed": 1}
+    probe = run_adaptive_linear(LinearRig.from_config(config("s1", 0.0, duration=0.5)),
+                                design_controller("adaptive-lqr", params, TS), seed=2)  # fmt: skip
+    # first exceeded after step 2500 (the margin: both runs' rounding)
+    bound = float(np.max(np.abs(probe["acceleration_true"][:2500]))) * (1 + 1e-9)
+    cfg = config("s1", 0.0, bound=bound, duration=0.5)
+    ref_ctrl = design_controller("adaptive-lqr", params, TS)
+    with build_rig(cfg) as rig:
+        ref = simulate(rig, ref_ctrl, cfg.duration, TS, seed=2)
+    ctrl = design_controller("adaptive-lqr", params, TS)
+    fast = run_adaptive_linear(LinearRig.from_config(cfg), ctrl, seed=2)
+    assert not ref.stable and 2500 < len(fast) < 10000
+    assert len(ctrl.evaluations) == len(ref_ctrl.evaluations) == (len(fast) - 1) // 1000
+    np.testing.assert_allclose(ctrl.evaluations["L"], ref_ctrl.evaluations["L"], rtol=1e-10)
+    np.testing.assert_allclose(_history_cols(ctrl), _history_cols(ref_ctrl), atol=1e-10)

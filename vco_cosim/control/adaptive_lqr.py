@@ -336,6 +336,18 @@ class AdaptiveLQRController:
             self._close_evaluation()
         return self._theta_applied.copy()
 
+    def replay(self, y: np.ndarray) -> None:
+        """For compiled loops whose kernel tuned itself over a whole run (control/c/vco_ctl.c
+        without the guard, which tests stability by Routh-Hurwitz instead of eigenvalues):
+        the measured y of the run from its reset on; closes every complete evaluation with
+        Σ y² in the kernel's order (sequential), as ``step`` would."""
+        m = self.tuning.m
+        y = np.asarray(y, dtype=float)
+        whole = (y.size // m) * m
+        sums = np.cumsum(np.square(y[:whole]).reshape(-1, m), axis=1)[:, -1]
+        for value in sums.tolist():
+            self.close_window(value, m)
+
     def _close_evaluation(self) -> None:
         value = self._acc * self.sample_time  # (5.7): (1/fs) Σ y²
         m = self.tuning.m

@@ -136,6 +136,7 @@ def run_kernel_fmu(
     noise keeps its seed)."""
     from vco_cosim.cosim import fastpath
     from vco_cosim.cosim.signals import disturbance_samples, rng_streams, sensor_noise
+    from vco_cosim.tuning.rig_loop import self_tuned, tuned_run
 
     h = float(rig.step)
     n = int(round(duration / h))
@@ -152,7 +153,6 @@ def run_kernel_fmu(
         from vco_cosim.cosim.master import NullController
 
         controller = NullController(h)
-    controller.reset()
     lib = fastpath.load_library()
     handles = [s.fmi_handles() for s in rig.slaves]
     if lib is None or any(hd is None for hd in handles):
@@ -169,13 +169,13 @@ def run_kernel_fmu(
             rig.coupling_flags(), fastpath.record_struct(rec, j0),
         )  # fmt: skip
 
-    run = fastpath.window_runner(kernel, controller, steps)
-    status, k_stop, _, _ = run(0, n, 0, dist, noise)
-    if status == fastpath.DIVERGED:
-        return rec, k_stop + 1
-    if status != fastpath.DONE:
+    status, k_stop = tuned_run(kernel, controller, steps, n, dist, noise)
+    if status not in (fastpath.DONE, fastpath.DIVERGED):
         raise SimulationError(f"FMI error in the compiled loop at step {k_stop}")
-    return rec, n
+    done = n if status == fastpath.DONE else k_stop  # the steps completed
+    if self_tuned(kernel, controller):
+        controller.replay(rec["acceleration"][:done])
+    return rec, n if status == fastpath.DONE else k_stop + 1
 
 
 def _checked(disturbance: np.ndarray, n: int) -> np.ndarray:

@@ -137,12 +137,36 @@ def run_rig_loop(
         status = fn(k0, k1, prep.nr, *fixed, prep.nz, *tail, *outs, ctypes.byref(stop))
         return status, int(stop.value), 0, 0
 
-    if kernel is not None and kernel.adaptive:
-        controller.reset()
-    run = steps if kernel is None else fastpath.window_runner(kernel, controller, steps)
-    status, k_stop, _, _ = run(0, n, 0, d, nz_)
+    status, k_stop = tuned_run(kernel, controller, steps, n, d, nz_)
+    done = n if status == fastpath.DONE else k_stop  # the steps completed
+    if self_tuned(kernel, controller):
+        controller.replay(acc[:done] + nz_[:done])
     rows = n if status == fastpath.DONE else k_stop + 1
     return _columns(columns, rows, acc, u, z, extra, nz_)
+
+
+def self_tuned(kernel: Any | None, controller: Any) -> bool:
+    """VCO-LQR-A without the guard: the kernel tunes itself, the block replays the run."""
+    return bool(kernel is not None and kernel.adaptive and not controller.tuning.guard)
+
+
+def tuned_run(
+    kernel: Any | None, controller: Any, steps: Any, n: int, dist: np.ndarray, noise: np.ndarray
+) -> tuple[int, int]:
+    """``steps(k0, k1, j0, dist, noise)`` over the run's n steps: (status, k_stop).
+
+    VCO-LQR-A is reset; without the guard its kernel tunes itself in one pass (the caller
+    then replays the measured y into the block: :meth:`AdaptiveLQRController.replay`),
+    with the guard the block closes every evaluation (fastpath.window_runner)."""
+    from vco_cosim.cosim import fastpath
+
+    run = steps
+    if kernel is not None and kernel.adaptive:
+        controller.reset()
+        if controller.tuning.guard:
+            run = fastpath.window_runner(kernel, controller, steps)
+    status, k_stop, *_ = run(0, n, 0, dist, noise)
+    return status, k_stop
 
 
 def _columns(
