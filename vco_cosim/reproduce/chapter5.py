@@ -38,6 +38,7 @@ FMU co-simulation in tests/tuning/test_adaptive.py.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -84,12 +85,20 @@ def config(label: str, duration: float) -> Any:
 
 
 def band_limited(n: int, seed: int, fc: float = 1000.0) -> np.ndarray:
-    """Unit white Gaussian noise through a 4th-order Butterworth low-pass at fc (n + 1)."""
+    """Unit white Gaussian noise through a 4th-order Butterworth low-pass at fc (n + 1;
+    read-only: the record of a trial is shared by the structures a process runs)."""
+    return _band_limited(int(n), int(seed), float(fc))
+
+
+@functools.lru_cache(maxsize=10)  # a trial's record, ~10 MB at 60 s
+def _band_limited(n: int, seed: int, fc: float) -> np.ndarray:
     import scipy.signal as sg
 
     b, a = sg.butter(4, fc, fs=FS)
-    w = np.random.default_rng([int(seed), 5, 3]).standard_normal(n + 1 + WARMUP)
-    return sg.lfilter(b, a, w)[WARMUP:]
+    w = np.random.default_rng([seed, 5, 3]).standard_normal(n + 1 + WARMUP)
+    out = sg.lfilter(b, a, w)[WARMUP:]
+    out.flags.writeable = False
+    return out
 
 
 # --------------------------------------------------------------------------- one case

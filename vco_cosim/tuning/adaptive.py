@@ -147,7 +147,7 @@ def run_kernel_fmu(
         dist = _checked(disturbance, n)
     std = rig.sensor_noise_std if noise_std is None else float(noise_std)
     noise = sensor_noise(std, n, s_rng)
-    rec = {k: np.full(n, np.nan) for k in ("disturbance", *COLUMNS)}
+    rec = _fmu_record(n)
     rig.start(0.0)
     if controller is None:
         from vco_cosim.cosim.master import NullController
@@ -176,6 +176,15 @@ def run_kernel_fmu(
     if self_tuned(kernel, controller):
         controller.replay(rec["acceleration"][:done])
     return rec, n if status == fastpath.DONE else k_stop + 1
+
+
+def _fmu_record(n: int) -> dict[str, np.ndarray]:
+    """The compiled FMU loop's record: it writes the structure's signals of every step it
+    starts, the control and force only past the divergence checks (NaN where it stopped)."""
+    rec = {k: np.empty(n) for k in ("disturbance", *COLUMNS)}
+    rec["control"].fill(np.nan)
+    rec["force"].fill(np.nan)
+    return rec
 
 
 def _checked(disturbance: np.ndarray, n: int) -> np.ndarray:
