@@ -38,10 +38,12 @@ FMU co-simulation in tests/tuning/test_adaptive.py.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import os
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -240,7 +242,7 @@ def run_trial(job: tuple) -> dict[str, Any]:
 
 #: relative CPU cost of one run per structure (the FMU rigs S2, S3 are the long ones), for
 #: submitting the longest jobs first
-RUN_COST = {"S1": 1.0, "S2": 4.0, "S3": 5.0, "S4": 1.5, "S5": 1.3}
+RUN_COST = {"S1": 1.0, "S2": 6.0, "S3": 9.0, "S4": 1.9, "S5": 1.6}
 
 
 def sizes(options: dict[str, Any]) -> dict[str, Any]:
@@ -273,7 +275,29 @@ def run_tables(
     without noise runs too is not run again (tests/reproduce/test_chapter5.py)."""
     size = sizes(options)
     labels = list(options.get("structures", PRESETS))
-    calib = {lb: calibrate(lb, size["duration"], THESIS_53[lb][0]) for lb in labels}
+    with _pool(size["workers"]) as ex:
+        if ex is not None:  # the workers start while the structures are calibrated
+            for _ in range(size["workers"]):
+                ex.submit(open_cases, labels, size["duration"])
+        calib = {lb: calibrate(lb, size["duration"], THESIS_53[lb][0]) for lb in labels}
+        jobs, table_of = _jobs(options, snrs, labels, calib)
+        results = _map(jobs, ex)
+    per_table = [[r for r, i in zip(results, table_of, strict=True) if i == index]
+                 for index in range(len(snrs))]  # fmt: skip
+    clean_results = per_table[snrs.index(None)] if None in snrs else []
+    tables = []
+    for snr_db, mine in zip(snrs, per_table, strict=True):
+        _fill_none(mine, clean_results)
+        tables.append((_rows(mine, labels, snr_db), _traces(mine, labels)))
+    return tables
+
+
+def _jobs(
+    options: dict[str, Any], snrs: tuple[float | None, ...], labels: list[str], calib: dict
+) -> tuple[list[tuple], list[int]]:
+    """run_trial's jobs of every table, and the table of each (the uncontrolled runs of a
+    noisy trial left out where the table without noise has them)."""
+    size = sizes(options)
     clean = set()
     if None in snrs:
         clean = {(lb, t) for lb in labels for t in range(_trials(options, None))}
@@ -288,15 +312,7 @@ def run_tables(
                 names = tuple(c for c in CONTROLLERS if not (reuse and c == "none"))
                 jobs.append((label, size["duration"], t, scale, std, options.get("a"), names))
                 table_of.append(index)
-    results = _map(jobs, size["workers"])
-    per_table = [[r for r, i in zip(results, table_of, strict=True) if i == index]
-                 for index in range(len(snrs))]  # fmt: skip
-    clean_results = per_table[snrs.index(None)] if None in snrs else []
-    tables = []
-    for snr_db, mine in zip(snrs, per_table, strict=True):
-        _fill_none(mine, clean_results)
-        tables.append((_rows(mine, labels, snr_db), _traces(mine, labels)))
-    return tables
+    return jobs, table_of
 
 
 def _fill_none(results: list[dict], clean: list[dict]) -> None:
@@ -314,25 +330,48 @@ def _job_cost(job: tuple) -> float:
     return RUN_COST.get(job[0], 1.0) * len(names)
 
 
-def _map(jobs: list[tuple], workers: int) -> list[dict]:
-    """run_trial of every job, in the jobs' order; the longest submitted first."""
+@contextlib.contextmanager
+def _pool(workers: int) -> Iterator[Any]:
+    """A spawn process pool of ``workers`` (None for one: the jobs run here)."""
     if workers <= 1:
-        return [run_trial(j) for j in jobs]
+        yield None
+        return
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    order = sorted(range(len(jobs)), key=lambda i: -_job_cost(jobs[i]))
     old = os.environ.get("OPENBLAS_NUM_THREADS")
     os.environ["OPENBLAS_NUM_THREADS"] = "1"
     try:
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
-            futures = {i: ex.submit(run_trial, jobs[i]) for i in order}
-            return [futures[i].result() for i in range(len(jobs))]
+            yield ex
     finally:
         if old is None:
             os.environ.pop("OPENBLAS_NUM_THREADS", None)
         else:
             os.environ["OPENBLAS_NUM_THREADS"] = old
+
+
+def open_cases(labels: list[str], duration: float) -> None:
+    """A worker's start: its rigs opened and the compiled loops loaded (while the parent
+    calibrates)."""
+    from vco_cosim.cosim import fastpath
+    from vco_cosim.tuning import rig_loop
+    from vco_cosim.tuning.linear_rig import limit_blas_threads
+
+    limit_blas_threads(1)
+    rig_loop.library()
+    fastpath.load_library()
+    for label in labels:
+        _Case.get(label, duration)
+
+
+def _map(jobs: list[tuple], ex: Any) -> list[dict]:
+    """run_trial of every job, in the jobs' order; the longest submitted first."""
+    if ex is None:
+        return [run_trial(j) for j in jobs]
+    order = sorted(range(len(jobs)), key=lambda i: -_job_cost(jobs[i]))
+    futures = {i: ex.submit(run_trial, jobs[i]) for i in order}
+    return [futures[i].result() for i in range(len(jobs))]
 
 
 def _rows(results: list[dict], labels: list[str], snr_db: float | None) -> list[dict]:
