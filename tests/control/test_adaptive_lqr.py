@@ -6,10 +6,16 @@ longer than the run ran silently with θ = θ_0 throughout.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
-from vco_cosim.control.adaptive_lqr import run_length_problem, samples_per_iteration
+from vco_cosim.control.adaptive_lqr import (
+    run_length_problem,
+    samples_per_iteration,
+    sequential_sums,
+)
 from vco_cosim.control.design import design_controller
 from vco_cosim.errors import DesignError
 
@@ -41,3 +47,17 @@ def test_require_samples_refuses_a_run_too_short_to_adapt() -> None:
     ctrl.require_samples(2000)
     with pytest.raises(DesignError, match="the run has 1999"):
         ctrl.require_samples(1999)
+
+
+def test_sequential_sums_add_in_sample_order():
+    """The window sums of AdaptiveLQRController.replay: Σ y² from 0.0 in sample order,
+    the C kernel's order (float sums depend on it)."""
+    y = np.random.default_rng(4).standard_normal(2 * 7 + 3) * np.logspace(0, 8, 17)
+    got = sequential_sums(y, 7)
+    assert got.shape == (2,)
+    for w in range(2):
+        acc = 0.0
+        for v in y[7 * w : 7 * (w + 1)]:
+            acc += float(v) * float(v)
+        assert got[w] == acc
+        assert math.isclose(got[w], math.fsum(y[7 * w : 7 * (w + 1)] ** 2), rel_tol=1e-14)

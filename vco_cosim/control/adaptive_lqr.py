@@ -341,12 +341,8 @@ class AdaptiveLQRController:
         without the guard, which tests stability by Routh-Hurwitz instead of eigenvalues):
         the measured y of the run from its reset on; closes every complete evaluation with
         Σ y² in the kernel's order (sequential), as ``step`` would."""
-        m = self.tuning.m
-        y = np.asarray(y, dtype=float)
-        whole = (y.size // m) * m
-        sums = np.cumsum(np.square(y[:whole]).reshape(-1, m), axis=1)[:, -1]
-        for value in sums.tolist():
-            self.close_window(value, m)
+        for value in sequential_sums(y, self.tuning.m).tolist():
+            self.close_window(value, self.tuning.m)
 
     def _close_evaluation(self) -> None:
         value = self._acc * self.sample_time  # (5.7): (1/fs) Σ y²
@@ -391,6 +387,17 @@ class AdaptiveLQRController:
     def evaluations(self) -> pd.DataFrame:
         """One row per m-sample evaluation: iteration, side, time span, L̂ (5.7), θ applied."""
         return pd.DataFrame(self._eval_rows)
+
+
+def sequential_sums(y: np.ndarray, m: int) -> np.ndarray:
+    """Σ y² over each complete m-sample window of y, summed in sample order from 0.0 (the
+    C kernel's order, so the same bits; np.sum adds pairwise)."""
+    y = np.asarray(y, dtype=float)
+    squares = np.square(y[: (y.size // m) * m]).reshape(-1, m)
+    sums = np.zeros(squares.shape[0])
+    for j in range(m):  # all windows at once, one sample after the other
+        sums += squares[:, j]
+    return sums
 
 
 def _scaled(values: list[float], relative: bool) -> list[float]:
