@@ -118,3 +118,18 @@ def test_pool_gives_the_rows_of_one_process():
     one = run_tables({**opts, "workers": 1}, (None, 20.0))
     two = run_tables({**opts, "workers": 2}, (None, 20.0))
     assert [t[0] for t in one] == [t[0] for t in two]
+
+
+def test_reseeded_controllers_are_the_designs_of_that_seed():
+    import numpy as np
+
+    from vco_cosim.control.design import design_controller
+    from vco_cosim.reproduce.chapter5 import ADAPTIVE_TUNED, TUNED_LABEL, H, controllers
+
+    got = controllers(7)
+    ref = design_controller("adaptive-lqr", {**ADAPTIVE_TUNED, "seed": 7}, H)
+    mine = got[TUNED_LABEL]
+    assert mine.tuning == ref.tuning and mine.meta == ref.meta
+    np.testing.assert_array_equal(mine.linear_matrices()[0], ref.linear_matrices()[0])
+    assert got["VCO-LQR-A"].tuning.seed == 7 and got["VCO-LQR-A"].tuning.c == 0.06
+    assert controllers(7)["VCO-LQR-C"] is not got["VCO-LQR-C"]  # fresh objects per trial

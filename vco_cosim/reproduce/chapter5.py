@@ -39,6 +39,7 @@ FMU co-simulation in tests/tuning/test_adaptive.py.
 from __future__ import annotations
 
 import contextlib
+import copy
 import functools
 import math
 import os
@@ -167,18 +168,40 @@ class _Case:
 
 
 def controllers(seed: int, a: float | None = None) -> dict[str, Any]:
+    """Fresh controllers of one trial (the SPSA Δ streams seeded by it)."""
+    lqr, adaptive, tuned = _designs(a)
+    return {
+        "none": None,
+        "VCO-LQR-C": copy.deepcopy(lqr),
+        "VCO-LQR-A": _reseeded(adaptive, seed),
+        TUNED_LABEL: _reseeded(tuned, seed),
+    }
+
+
+@functools.lru_cache(maxsize=4)
+def _designs(a: float | None) -> tuple[Any, Any, Any]:
+    """The designs (Riccati, Kalman) of the three controllers, once per process."""
     import vco_cosim.control.adaptive_lqr  # noqa: F401  (registers "adaptive-lqr")
     from vco_cosim.control.design import design_controller
 
-    params: dict[str, Any] = {"seed": int(seed)}
-    if a is not None:
-        params["a"] = float(a)
-    return {
-        "none": None,
-        "VCO-LQR-C": design_controller("lqr", {"Q": [1.0, 1.0, 1.2, 1.0], "R": 1e-4}, H),
-        "VCO-LQR-A": design_controller("adaptive-lqr", params, H),
-        TUNED_LABEL: design_controller("adaptive-lqr", {**ADAPTIVE_TUNED, "seed": int(seed)}, H),
-    }
+    params: dict[str, Any] = {} if a is None else {"a": float(a)}
+    return (
+        design_controller("lqr", {"Q": [1.0, 1.0, 1.2, 1.0], "R": 1e-4}, H),
+        design_controller("adaptive-lqr", params, H),
+        design_controller("adaptive-lqr", ADAPTIVE_TUNED, H),
+    )
+
+
+def _reseeded(design: Any, seed: int) -> Any:
+    """VCO-LQR-A of ``design`` with the SPSA seed ``seed`` (what design_controller gives for
+    the same parameters and that seed: the seed enters the tuning only)."""
+    from dataclasses import replace
+
+    from vco_cosim.control.adaptive_lqr import AdaptiveLQRController
+
+    tuning = replace(design.tuning, seed=int(seed))
+    meta = {**design.meta, "tuning": dict(tuning.__dict__)}
+    return AdaptiveLQRController(design.plant, design.K_initial, design.L, H, tuning, meta)
 
 
 def _sum_l(y: np.ndarray) -> float:
