@@ -126,3 +126,17 @@ def test_self_tuned_adaptive_replays_the_windows_before_a_divergence():
     assert len(ctrl.evaluations) == len(ref_ctrl.evaluations) == (len(fast) - 1) // 1000
     np.testing.assert_allclose(ctrl.evaluations["L"], ref_ctrl.evaluations["L"], rtol=1e-10)
     np.testing.assert_allclose(_history_cols(ctrl), _history_cols(ref_ctrl), atol=1e-10)
+
+
+def test_kernel_theta_is_the_replayed_blocks():
+    """After a self-tuned run θ comes from the kernel until the block's records are read;
+    the block's own NLSPSA over the replayed sums lands on the same θ."""
+    ctrl = design_controller("adaptive-lqr", {"a": 0.05, "relative": True, "seed": 3}, TS)
+    lin = LinearRig.from_config(config("s4", 0.1, duration=0.4))
+    loop_run(lin, ctrl, 5, ("acceleration_true",))
+    from_kernel = ctrl.theta
+    assert ctrl._unsettled  # not replayed yet
+    assert len(ctrl.history) == 4  # reading the records replays the run
+    assert not ctrl._unsettled
+    assert np.max(np.abs(from_kernel)) > 0.01  # θ moved
+    np.testing.assert_allclose(ctrl.theta, from_kernel, rtol=0, atol=1e-12)

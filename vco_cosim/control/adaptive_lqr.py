@@ -219,7 +219,7 @@ class AdaptiveLQRController:
 
     def linear_matrices(self, theta: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
         """Tustin realisation (A, B, C, D) of the compensator for gain K(θ), state s."""
-        k = self.gain(self._theta_applied if theta is None else theta)
+        k = self.gain(self.theta_applied if theta is None else theta)
         comp = lqg_compensator(self.plant, k, self.L)
         ad, bd, cd, dd = tustin(comp.A, comp.B, comp.C, comp.D, self.sample_time)
         return ad, bd, cd, dd
@@ -249,7 +249,7 @@ class AdaptiveLQRController:
         """Zero the observer, restart the online SPSA at θ0, clear the records."""
         t = self.tuning
         accept = self.is_design_stable if t.guard else None
-        self.optimizer = _GuardedNLSPSA(
+        self._optimizer = _GuardedNLSPSA(
             _no_loss, np.array(t.theta0, dtype=float), t.a, t.c, d=t.d, lower=t.lower,
             upper=t.upper, seed=t.seed, accept=accept, on_nonfinite="reject",
         )  # fmt: skip
@@ -259,8 +259,10 @@ class AdaptiveLQRController:
         self._acc = 0.0
         self._values: list[float] = []
         self._eval_rows: list[dict[str, Any]] = []
-        self._proposal = self.optimizer.ask() if t.enabled else None
+        self._proposal = self._optimizer.ask() if t.enabled else None
         self._side = 0
+        self._unsettled: list[float] = []  # sums of replay, their evaluations not closed
+        self._kernel_theta: np.ndarray | None = None
         self._set_gain(self._point())
 
     def _point(self) -> np.ndarray:
@@ -275,6 +277,7 @@ class AdaptiveLQRController:
     @property
     def theta_applied(self) -> np.ndarray:
         """θ of the gain the block applies now (the current evaluation's point)."""
+        self._settle()
         return self._theta_applied.copy()
 
     @state.setter
@@ -290,12 +293,14 @@ class AdaptiveLQRController:
     @property
     def samples_to_switch(self) -> int:
         """Steps left until the gain changes (end of the current evaluation interval)."""
+        self._settle()
         return self.tuning.m - (self._sample % self.tuning.m)
 
     def step(self, y: float) -> float:
         """Observer update with y_k, u_k = K x̂_k; closes an evaluation every m samples."""
         if not math.isfinite(y):
             raise SimulationError(f"controller input y is not finite ({plain(y)})")
+        self._settle()
         h = 0.5 * self.sample_time
         x_hat = self._observer_gain() @ (self._s + h * self.L[:, 0] * y)
         u = float(self._k @ x_hat)
@@ -311,6 +316,7 @@ class AdaptiveLQRController:
         ``samples_to_switch``, run with :meth:`linear_matrices`) and the state s after them.
         Closes the evaluation when the interval is complete, as ``step`` would."""
         y = np.asarray(y, dtype=float)
+        self._settle()
         if not 0 < y.size <= self.samples_to_switch:
             raise SimulationError(
                 f"advance takes 1..{self.samples_to_switch} samples, got {y.size}"
@@ -326,6 +332,7 @@ class AdaptiveLQRController:
         the sum of y² over the next ``n_samples`` samples (at most ``samples_to_switch``);
         closes the evaluation when the interval is complete, as ``step`` would. The gain's
         θ to apply from the next sample on."""
+        self._settle()
         if not 0 < n_samples <= self.samples_to_switch:
             raise SimulationError(
                 f"close_window takes 1..{self.samples_to_switch} samples, got {n_samples}"
@@ -336,19 +343,29 @@ class AdaptiveLQRController:
             self._close_evaluation()
         return self._theta_applied.copy()
 
-    def replay(self, y: np.ndarray) -> None:
+    def replay(self, y: np.ndarray, theta: np.ndarray | None = None) -> None:
         """For compiled loops whose kernel tuned itself over a whole run (control/c/vco_ctl.c
         without the guard, which tests stability by Routh-Hurwitz instead of eigenvalues):
-        the measured y of the run from its reset on; closes every complete evaluation with
-        Σ y² in the kernel's order (sequential), as ``step`` would."""
-        for value in sequential_sums(y, self.tuning.m).tolist():
-            self.close_window(value, self.tuning.m)
+        the measured y of the run from its reset on. Every complete evaluation is closed
+        with Σ y² in the kernel's order (sequential), as ``step`` would, when the block is
+        next used or its records read; ``theta``: the kernel's iterate θ_k at the end of a
+        run that completed, :attr:`theta` until then (the NLSPSA (5.5)-(5.6) of the block
+        and of the kernel agree to rounding: tests/tuning/test_rig_loop.py)."""
+        self._unsettled += sequential_sums(y, self.tuning.m).tolist()
+        self._kernel_theta = None if theta is None else np.array(theta, dtype=float)
+
+    def _settle(self) -> None:
+        """Close the evaluations :meth:`replay` left open."""
+        if self._unsettled:
+            values, self._unsettled, self._kernel_theta = self._unsettled, [], None
+            for value in values:
+                self.close_window(value, self.tuning.m)
 
     def _close_evaluation(self) -> None:
         value = self._acc * self.sample_time  # (5.7): (1/fs) Σ y²
         m = self.tuning.m
         self._eval_rows.append({
-            "evaluation": len(self._eval_rows), "iteration": self.optimizer.k,
+            "evaluation": len(self._eval_rows), "iteration": self._optimizer.k,
             "side": "plus" if self._side == 0 else "minus",
             "t_start": (self._sample - m) * self.sample_time,
             "t_end": self._sample * self.sample_time, "L": value,
@@ -361,16 +378,24 @@ class AdaptiveLQRController:
         if self._side == 0:
             self._side = 1
         else:
-            self.optimizer.tell(_scaled(self._values, self.tuning.relative))
+            self._optimizer.tell(_scaled(self._values, self.tuning.relative))
             self._values, self._side = [], 0
-            self._proposal = self.optimizer.ask()
+            self._proposal = self._optimizer.ask()
         self._set_gain(self._point())
 
     # --- records -----------------------------------------------------------------------
 
     @property
+    def optimizer(self) -> _GuardedNLSPSA:
+        """The online NLSPSA (its state and history)."""
+        self._settle()
+        return self._optimizer
+
+    @property
     def theta(self) -> np.ndarray:
         """The current iterate θ_k."""
+        if self._unsettled and self._kernel_theta is not None:
+            return self._kernel_theta.copy()
         return self.optimizer.theta
 
     @property
@@ -378,7 +403,7 @@ class AdaptiveLQRController:
         """One row per completed SPSA iteration: θ_k, Δ_k, L̂±, θ_{k+1}, rejections (with
         ``relative`` the L̂± SPSA was told, divided by their mean; raw in ``evaluations``)."""
         frame = self.optimizer.history.to_dataframe()
-        guard = set(self.optimizer.guard_rejections)
+        guard = set(self._optimizer.guard_rejections)
         frame["guard_rejected"] = frame["k"].isin(guard)
         frame.insert(1, "t_end", (frame["k"] + 1) * 2 * self.tuning.m * self.sample_time)
         return frame
@@ -386,6 +411,7 @@ class AdaptiveLQRController:
     @property
     def evaluations(self) -> pd.DataFrame:
         """One row per m-sample evaluation: iteration, side, time span, L̂ (5.7), θ applied."""
+        self._settle()
         return pd.DataFrame(self._eval_rows)
 
 

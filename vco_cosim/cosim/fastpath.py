@@ -119,6 +119,7 @@ def declare_kernel(lib: Any) -> None:
     lib.vco_ctl_adaptive_take_sum.restype = c_double
     lib.vco_ctl_adaptive_take_sum.argtypes = [c_void_p]
     lib.vco_ctl_adaptive_apply.argtypes = [c_void_p, _PD]
+    lib.vco_ctl_adaptive_theta.argtypes = [c_void_p, _PD]
 
 
 def c_slave(handles: dict[str, int], out_vr: list[int], in_vr: list[int]) -> CSlave:
@@ -169,6 +170,12 @@ class KernelController:
     def take_sum(self) -> float:
         """VCO-LQR-A: sum of y² since the last call (then zero)."""
         return float(self.lib.vco_ctl_adaptive_take_sum(self.address))
+
+    def theta(self) -> np.ndarray:
+        """VCO-LQR-A: the iterate θ_k of the kernel's own tuning."""
+        out = np.zeros(4)
+        self.lib.vco_ctl_adaptive_theta(self.address, _ptr(out))
+        return out
 
     def apply(self, theta: np.ndarray) -> None:
         """VCO-LQR-A: run at the gain (1 + θ) K_initial (5.8) from the next sample on."""

@@ -174,7 +174,8 @@ def run_kernel_fmu(
         raise SimulationError(f"FMI error in the compiled loop at step {k_stop}")
     done = n if status == fastpath.DONE else k_stop  # the steps completed
     if self_tuned(kernel, controller):
-        controller.replay(rec["acceleration"][:done])
+        final = kernel.theta() if status == fastpath.DONE else None
+        controller.replay(rec["acceleration"][:done], final)
     return rec, n if status == fastpath.DONE else k_stop + 1
 
 

@@ -140,7 +140,8 @@ def run_rig_loop(
     status, k_stop = tuned_run(kernel, controller, steps, n, d, nz_)
     done = n if status == fastpath.DONE else k_stop  # the steps completed
     if self_tuned(kernel, controller):
-        controller.replay(acc[:done] + nz_[:done])
+        final = kernel.theta() if status == fastpath.DONE else None
+        controller.replay(acc[:done] + nz_[:done], final)
     rows = n if status == fastpath.DONE else k_stop + 1
     return _columns(columns, rows, acc, u, z, extra, nz_)
 

@@ -441,6 +441,13 @@ void vco_ctl_adaptive_external(vco_ctl *c, int external)
     c->spsa.external = external;
 }
 
+void vco_ctl_adaptive_theta(const vco_ctl *c, double *theta)
+{
+    int i;
+    for (i = 0; i < P; ++i)
+        theta[i] = c->spsa.theta[i];
+}
+
 double vco_ctl_adaptive_take_sum(vco_ctl *c)
 {
     double sum = c->spsa.acc;

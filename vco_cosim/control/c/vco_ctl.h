@@ -104,5 +104,6 @@ void vco_ctl_adaptive_external(vco_ctl *c, int external);
 double vco_ctl_adaptive_take_sum(vco_ctl *c);              /* sum y^2 so far; zeroes it */
 void vco_ctl_adaptive_apply(vco_ctl *c, const double *theta); /* K = (1 + theta) K_initial */
 int vco_ctl_adaptive_stable(const vco_ctl *c, const double *theta); /* the guard's verdict */
+void vco_ctl_adaptive_theta(const vco_ctl *c, double *theta); /* the iterate theta_k */
 
 #endif
