@@ -31,9 +31,11 @@ Setting (section 5.4.1; what the thesis leaves open is chosen and stated here):
   the acceleration RMS under VCO-LQR-C) the controllers see the noisy signal and the sum is
   taken of the true acceleration (the noise adds the same to every controller).
 
-Runs: the linear-rig fast path for the LTI structures (S1, S4, S5), the master's compiled
-FMU loop for S2 and S3 (interval by interval for VCO-LQR-A), both proven equal to the
-FMU co-simulation in tests/tuning/test_adaptive.py.
+Runs: the linear rig with the controller's C kernel for the LTI structures (S1, S4, S5),
+the master's compiled FMU loop for S2 and S3 (VCO-LQR-A tuned by its kernel, the block
+replaying the run), both proven equal to the FMU co-simulation in tests/tuning
+(test_adaptive.py, test_rig_loop.py). Both tables share one process pool, longest jobs
+first; with sensor noise the uncontrolled runs of the table without noise are reused.
 """
 
 from __future__ import annotations

@@ -1,16 +1,18 @@
-"""Fast runs of the adaptive VCO-LQR-A (chapter 5): the loop is linear between SPSA updates.
+"""Fast runs of the adaptive VCO-LQR-A (chapter 5), with the block's C kernel (vco_ctl).
 
-Between two gain changes (every m = 1000 samples) the adaptive controller is the linear
-Tustin compensator of its current gain (:meth:`AdaptiveLQRController.linear_matrices`),
-so each m-sample interval runs on a compiled loop and the state carries over:
+Without the stability guard the kernel runs NLSPSA (5.5)-(5.6) itself over the whole run
+(one compiled call) and the Python block replays the measured y afterwards
+(:meth:`AdaptiveLQRController.replay`); with the guard the kernel runs the observer and the
+block closes every evaluation of m samples (its eigenvalue test; fastpath.window_runner):
 
 - :func:`run_adaptive_linear` - a linear time-invariant rig (:mod:`.linear_rig`): the
-  rig's sampled step with the block's C kernel in one compiled loop (:mod:`.rig_loop`),
-  window by window like the FMU loop below; without a compiler the exact sampled-data
-  closed loop of each interval, simulated by the ``dss`` kernel;
+  rig's sampled step and the kernel in one compiled loop (:mod:`.rig_loop`); without a
+  compiler the exact sampled-data closed loop of each interval's Tustin compensator
+  (:meth:`AdaptiveLQRController.linear_matrices`, the state carried over), on the ``dss``
+  kernel;
 - :func:`run_adaptive_fmu` - any FMU rig (also time-varying, S2/S3): the master's compiled
-  loop (:mod:`vco_cosim.cosim.fastpath`) with the block's C kernel, interval by interval,
-  the Python block closing each evaluation (fastpath.window_runner).
+  loop (:mod:`vco_cosim.cosim.fastpath`); :func:`run_kernel_fmu` runs it with any
+  controller that has a C kernel.
 
 Both produce the master's columns for the same seed (same disturbance and sensor noise
 samples) and leave the controller's ``history``/``evaluations`` as ``step`` would; the
@@ -109,7 +111,7 @@ def run_adaptive_fmu(
     noise_std: float | None = None,
     disturbance: np.ndarray | None = None,
 ) -> pd.DataFrame:
-    """VCO-LQR-A on an FMU rig with the master's compiled loop, interval by interval."""
+    """VCO-LQR-A on an FMU rig with the master's compiled loop (see the module docstring)."""
     h = float(rig.step)
     controller.require_samples(int(round(duration / h)))
     if getattr(controller, "kind", "") != "adaptive-lqr":
@@ -129,8 +131,8 @@ def run_kernel_fmu(
     disturbance: np.ndarray | None = None,
 ) -> tuple[dict[str, np.ndarray], int]:
     """A controller with a C kernel (None: passive) on an FMU rig with the master's compiled
-    loop in one pass (VCO-LQR-A window by window, its block closing the evaluations): the
-    record (``disturbance`` d_0..d_n and :data:`COLUMNS`) and its rows up to a divergence.
+    loop (VCO-LQR-A as in the module docstring): the record (``disturbance`` and
+    :data:`COLUMNS`, n rows) and its valid rows (up to a divergence).
 
     ``disturbance``: samples d_0..d_n instead of the rig's signal (not drawn then; the
     noise keeps its seed)."""

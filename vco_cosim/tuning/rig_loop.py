@@ -3,9 +3,10 @@
 :class:`~vco_cosim.tuning.linear_rig.SampledRig` gives the master's step of a linear rig,
 ``r+ = A r + B [u_k, d_k, d_{k+1}]``; ``c/rig_ctl.c`` runs it with the controller in the
 kernel of control/c (``vco_ctl``, the one the compiled FMU loop and the exported controller
-FMU run), step by step, recording only the columns asked for. VCO-LQR-A runs window by
-window as in the compiled FMU loop (:func:`vco_cosim.cosim.fastpath.window_runner`): the
-kernel runs the observer, the Python block closes every evaluation, so its ``history`` and
+FMU run), step by step, recording only the columns asked for. VCO-LQR-A: without the
+guard the kernel tunes itself over the whole run and the block replays the measured y
+(:func:`tuned_run`); with the guard the block closes every evaluation
+(:func:`vco_cosim.cosim.fastpath.window_runner`); either way its ``history`` and
 ``evaluations`` are those of the Python loop. Same seed, same disturbance and noise samples
 as :func:`vco_cosim.cosim.master.simulate` (tests/tuning/test_rig_loop.py).
 """
