@@ -140,3 +140,22 @@ def test_kernel_theta_is_the_replayed_blocks():
     assert not ctrl._unsettled
     assert np.max(np.abs(from_kernel)) > 0.01  # θ moved
     np.testing.assert_allclose(ctrl.theta, from_kernel, rtol=0, atol=1e-12)
+
+
+def test_without_the_compiled_loop_the_interval_path_runs(monkeypatch):
+    """No compiler: run_adaptive_linear falls back to the dss kernel interval by interval
+    (the Tustin compensator of each gain), the same run to rounding."""
+    from vco_cosim.tuning import rig_loop
+    from vco_cosim.tuning.adaptive import run_adaptive_linear
+
+    lin = LinearRig.from_config(config("s1", 0.1, duration=0.3))
+    fast_ctrl = design_controller("adaptive-lqr", {"a": 0.05, "seed": 2}, TS)
+    fast = run_adaptive_linear(lin, fast_ctrl)
+    monkeypatch.setattr(rig_loop, "library", lambda: None)
+    slow_ctrl = design_controller("adaptive-lqr", {"a": 0.05, "seed": 2}, TS)
+    slow = run_adaptive_linear(lin, slow_ctrl)
+    for col in ("acceleration", "control", "acceleration_true"):
+        r = slow[col].to_numpy()
+        assert np.max(np.abs(fast[col].to_numpy() - r)) <= 1e-8 * np.max(np.abs(r)), col
+    np.testing.assert_allclose(_history_cols(fast_ctrl), _history_cols(slow_ctrl), atol=1e-10)
+    assert np.max(np.abs(_history_cols(slow_ctrl))) > 1e-3  # θ moved
