@@ -31,21 +31,26 @@ Setting (section 5.4.1; what the thesis leaves open is chosen and stated here):
   the acceleration RMS under VCO-LQR-C) the controllers see the noisy signal and the sum is
   taken of the true acceleration (the noise adds the same to every controller).
 
-Runs: the linear-rig fast path for the LTI structures (S1, S4, S5), the master's compiled
-FMU loop for S2 and S3 (interval by interval for VCO-LQR-A), both proven equal to the
-FMU co-simulation in tests/tuning/test_adaptive.py.
+Runs: the linear rig with the controller's C kernel for the LTI structures (S1, S4, S5),
+the master's compiled FMU loop for S2 and S3 (VCO-LQR-A tuned by its kernel, the block
+replaying the run), both proven equal to the FMU co-simulation in tests/tuning
+(test_adaptive.py, test_rig_loop.py). Both tables share one process pool, longest jobs
+first; with sensor noise the uncontrolled runs of the table without noise are reused.
 """
 
 from __future__ import annotations
 
+import contextlib
+import copy
+import functools
 import math
 import os
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from vco_cosim.reproduce import Reproduction, reproduction
 
@@ -85,12 +90,20 @@ def config(label: str, duration: float) -> Any:
 
 
 def band_limited(n: int, seed: int, fc: float = 1000.0) -> np.ndarray:
-    """Unit white Gaussian noise through a 4th-order Butterworth low-pass at fc (n + 1)."""
+    """Unit white Gaussian noise through a 4th-order Butterworth low-pass at fc (n + 1;
+    read-only: the record of a trial is shared by the structures a process runs)."""
+    return _band_limited(int(n), int(seed), float(fc))
+
+
+@functools.lru_cache(maxsize=10)  # a trial's record, ~10 MB at 60 s
+def _band_limited(n: int, seed: int, fc: float) -> np.ndarray:
     import scipy.signal as sg
 
     b, a = sg.butter(4, fc, fs=FS)
-    w = np.random.default_rng([int(seed), 5, 3]).standard_normal(n + 1 + WARMUP)
-    return sg.lfilter(b, a, w)[WARMUP:]
+    w = np.random.default_rng([seed, 5, 3]).standard_normal(n + 1 + WARMUP)
+    out = sg.lfilter(b, a, w)[WARMUP:]
+    out.flags.writeable = False
+    return out
 
 
 # --------------------------------------------------------------------------- one case
@@ -121,40 +134,76 @@ class _Case:
             cls._cache[key] = _Case(label, duration)
         return cls._cache[key]
 
-    def run(self, ctrl: Any, dist: np.ndarray, seed: int, noise_std: float) -> pd.DataFrame:
-        """One run: the master's columns (acceleration = measured, _true = without noise)."""
-        from vco_cosim.tuning.adaptive import run_adaptive_fmu, run_adaptive_linear
-        from vco_cosim.tuning.linear_rig import simulate_linear
-
-        adaptive = getattr(ctrl, "kind", "") == "adaptive-lqr"
+    def run(self, ctrl: Any, dist: np.ndarray, seed: int, noise_std: float) -> Any:
+        """One run: the columns ``acceleration_true`` (without the sensor noise) and, on the
+        FMU rigs, ``acceleration`` (measured)."""
         if self.lin is not None:
-            if adaptive:
-                return run_adaptive_linear(self.lin, ctrl, seed=seed, noise_std=noise_std,
-                                           disturbance=dist)  # fmt: skip
-            return pd.DataFrame(simulate_linear(self.lin, ctrl, seed=seed, noise_std=noise_std,
-                                                dist=dist))  # fmt: skip
-        if adaptive:
-            return run_adaptive_fmu(self.rig, ctrl, self.duration, seed=seed,
-                                    noise_std=noise_std, disturbance=dist)  # fmt: skip
-        from vco_cosim.cosim.master import simulate
+            return self._run_linear(ctrl, dist, seed, noise_std)
+        from vco_cosim.tuning.adaptive import run_kernel_fmu
 
-        res = simulate(self.rig, ctrl, self.duration, H, dist, seed=seed, noise_std=noise_std)
-        return res.data
+        if getattr(ctrl, "kind", "") == "adaptive-lqr":
+            ctrl.require_samples(int(round(self.duration / H)))
+        rec, rows = run_kernel_fmu(self.rig, ctrl, self.duration, seed=seed,
+                                   noise_std=noise_std, disturbance=dist)  # fmt: skip
+        return {k: rec[k][:rows] for k in ("acceleration_true", "acceleration")}
+
+    def _run_linear(self, ctrl: Any, dist: np.ndarray, seed: int, noise_std: float) -> Any:
+        """The linear rig with the controller's C kernel (tuning/rig_loop.py), only the true
+        acceleration recorded; the general fast paths where that loop cannot run."""
+        from vco_cosim.tuning.adaptive import run_adaptive_linear
+        from vco_cosim.tuning.linear_rig import simulate_linear
+        from vco_cosim.tuning.rig_loop import run_rig_loop, sensor_noise_of
+
+        n = self.lin.n_steps(self.duration)
+        adaptive = getattr(ctrl, "kind", "") == "adaptive-lqr"
+        if adaptive:
+            ctrl.require_samples(n)
+        noise = sensor_noise_of(self.lin, n, seed, noise_std)
+        rec = run_rig_loop(self.lin, ctrl, dist, noise, ("acceleration_true",))
+        if rec is not None:
+            return rec
+        if adaptive:
+            return run_adaptive_linear(self.lin, ctrl, seed=seed, noise_std=noise_std,
+                                       disturbance=dist)  # fmt: skip
+        return simulate_linear(self.lin, ctrl, seed=seed, noise_std=noise_std, dist=dist,
+                               columns=("acceleration_true",))  # fmt: skip
 
 
 def controllers(seed: int, a: float | None = None) -> dict[str, Any]:
+    """Fresh controllers of one trial (the SPSA Δ streams seeded by it)."""
+    lqr, adaptive, tuned = _designs(a)
+    return {
+        "none": None,
+        "VCO-LQR-C": copy.deepcopy(lqr),
+        "VCO-LQR-A": _reseeded(adaptive, seed),
+        TUNED_LABEL: _reseeded(tuned, seed),
+    }
+
+
+@functools.lru_cache(maxsize=4)
+def _designs(a: float | None) -> tuple[Any, Any, Any]:
+    """The designs (Riccati, Kalman) of the three controllers, once per process."""
     import vco_cosim.control.adaptive_lqr  # noqa: F401  (registers "adaptive-lqr")
     from vco_cosim.control.design import design_controller
 
-    params: dict[str, Any] = {"seed": int(seed)}
-    if a is not None:
-        params["a"] = float(a)
-    return {
-        "none": None,
-        "VCO-LQR-C": design_controller("lqr", {"Q": [1.0, 1.0, 1.2, 1.0], "R": 1e-4}, H),
-        "VCO-LQR-A": design_controller("adaptive-lqr", params, H),
-        TUNED_LABEL: design_controller("adaptive-lqr", {**ADAPTIVE_TUNED, "seed": int(seed)}, H),
-    }
+    params: dict[str, Any] = {} if a is None else {"a": float(a)}
+    return (
+        design_controller("lqr", {"Q": [1.0, 1.0, 1.2, 1.0], "R": 1e-4}, H),
+        design_controller("adaptive-lqr", params, H),
+        design_controller("adaptive-lqr", ADAPTIVE_TUNED, H),
+    )
+
+
+def _reseeded(design: Any, seed: int) -> Any:
+    """VCO-LQR-A of ``design`` with the SPSA seed ``seed`` (what design_controller gives for
+    the same parameters and that seed: the seed enters the tuning only)."""
+    from dataclasses import replace
+
+    from vco_cosim.control.adaptive_lqr import AdaptiveLQRController
+
+    tuning = replace(design.tuning, seed=int(seed))
+    meta = {**design.meta, "tuning": dict(tuning.__dict__)}
+    return AdaptiveLQRController(design.plant, design.K_initial, design.L, H, tuning, meta)
 
 
 def _sum_l(y: np.ndarray) -> float:
@@ -191,8 +240,10 @@ def calibrate(label: str, duration: float, thesis_open: float) -> tuple[float, f
 
 
 def run_trial(job: tuple) -> dict[str, Any]:
-    """All controllers on one structure for one trial (one disturbance record)."""
-    label, duration, trial, scale, noise_std, a = job
+    """The controllers ``names`` (default: all) on one structure for one trial (one
+    disturbance record)."""
+    label, duration, trial, scale, noise_std, a, *rest = job
+    names = tuple(rest[0]) if rest else CONTROLLERS
     from vco_cosim.tuning.linear_rig import limit_blas_threads
 
     limit_blas_threads(1)
@@ -201,8 +252,10 @@ def run_trial(job: tuple) -> dict[str, Any]:
     dist = scale * band_limited(n, trial)
     out: dict[str, Any] = {"structure": label, "trial": trial, "L": {}, "sum": {}, "theta": {}}
     for name, ctrl in controllers(trial, a).items():
+        if name not in names:
+            continue
         data = case.run(ctrl, dist, trial, noise_std)
-        y = data["acceleration_true"].to_numpy()
+        y = np.asarray(data["acceleration_true"], dtype=float)
         out["sum"][name] = _sum_l(y)
         out["L"][name] = (np.reshape(y[: (y.size // 1000) * 1000], (-1, 1000)) ** 2).sum(1) / FS
         if name in ADAPTIVE:
@@ -211,6 +264,10 @@ def run_trial(job: tuple) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- the table
+
+#: relative CPU cost of one run per structure (the FMU rigs S2, S3 are the long ones), for
+#: submitting the longest jobs first
+RUN_COST = {"S1": 1.0, "S2": 6.0, "S3": 9.0, "S4": 1.9, "S5": 1.6}
 
 
 def sizes(options: dict[str, Any]) -> dict[str, Any]:
@@ -223,23 +280,87 @@ def sizes(options: dict[str, Any]) -> dict[str, Any]:
 
 def run_table(options: dict[str, Any], snr_db: float | None) -> tuple[list[dict], dict]:
     """Trials of every structure; rows of Table 5.3 and the per-interval L̂ traces."""
+    return run_tables(options, (snr_db,))[0]
+
+
+def _trials(options: dict[str, Any], snr_db: float | None) -> int:
     size = sizes(options)
     if snr_db is not None and not options.get("quick"):
-        size["trials"] = int(options.get("noise_trials", 10))
+        return int(options.get("noise_trials", 10))
+    return size["trials"]
+
+
+def run_tables(
+    options: dict[str, Any], snrs: tuple[float | None, ...]
+) -> list[tuple[list[dict], dict]]:
+    """:func:`run_table` for each sensor-noise setting, all trials in one process pool.
+
+    With sensor noise the ``none`` controller ignores the sensor, so its true acceleration
+    is that of the run without noise on the same disturbance record: a trial the table
+    without noise runs too is not run again (tests/reproduce/test_chapter5.py)."""
+    size = sizes(options)
     labels = list(options.get("structures", PRESETS))
-    jobs = []
-    for label in labels:
-        scale, rms_c = calibrate(label, size["duration"], THESIS_53[label][0])
-        std = 0.0 if snr_db is None else scale * rms_c * 10.0 ** (-snr_db / 20.0)
-        jobs += [(label, size["duration"], t, scale, std, options.get("a"))
-                 for t in range(size["trials"])]  # fmt: skip
-    results = _map(jobs, size["workers"])
-    return _rows(results, labels, snr_db), _traces(results, labels)
+    with _pool(size["workers"]) as ex:
+        if ex is not None:  # the workers start while the structures are calibrated
+            for _ in range(size["workers"]):
+                ex.submit(open_cases, labels, size["duration"])
+        calib = {lb: calibrate(lb, size["duration"], THESIS_53[lb][0]) for lb in labels}
+        jobs, table_of = _jobs(options, snrs, labels, calib)
+        results = _map(jobs, ex)
+    per_table = [[r for r, i in zip(results, table_of, strict=True) if i == index]
+                 for index in range(len(snrs))]  # fmt: skip
+    clean_results = per_table[snrs.index(None)] if None in snrs else []
+    tables = []
+    for snr_db, mine in zip(snrs, per_table, strict=True):
+        _fill_none(mine, clean_results)
+        tables.append((_rows(mine, labels, snr_db), _traces(mine, labels)))
+    return tables
 
 
-def _map(jobs: list[tuple], workers: int) -> list[dict]:
+def _jobs(
+    options: dict[str, Any], snrs: tuple[float | None, ...], labels: list[str], calib: dict
+) -> tuple[list[tuple], list[int]]:
+    """run_trial's jobs of every table, and the table of each (the uncontrolled runs of a
+    noisy trial left out where the table without noise has them)."""
+    size = sizes(options)
+    clean = set()
+    if None in snrs:
+        clean = {(lb, t) for lb in labels for t in range(_trials(options, None))}
+    jobs: list[tuple] = []
+    table_of: list[int] = []
+    for index, snr_db in enumerate(snrs):
+        for label in labels:
+            scale, rms_c = calib[label]
+            std = 0.0 if snr_db is None else scale * rms_c * 10.0 ** (-snr_db / 20.0)
+            for t in range(_trials(options, snr_db)):
+                reuse = snr_db is not None and (label, t) in clean
+                names = tuple(c for c in CONTROLLERS if not (reuse and c == "none"))
+                jobs.append((label, size["duration"], t, scale, std, options.get("a"), names))
+                table_of.append(index)
+    return jobs, table_of
+
+
+def _fill_none(results: list[dict], clean: list[dict]) -> None:
+    """The ``none`` entries a noisy trial did not run, from the same trial without noise."""
+    ref = {(r["structure"], r["trial"]): r for r in clean}
+    for r in results:
+        if "none" not in r["sum"]:
+            src = ref[(r["structure"], r["trial"])]
+            r["sum"]["none"], r["L"]["none"] = src["sum"]["none"], src["L"]["none"]
+
+
+def _job_cost(job: tuple) -> float:
+    """Expected relative CPU time of a job: the structure's cost per run x the runs."""
+    names = job[6] if len(job) > 6 else CONTROLLERS
+    return RUN_COST.get(job[0], 1.0) * len(names)
+
+
+@contextlib.contextmanager
+def _pool(workers: int) -> Iterator[Any]:
+    """A spawn process pool of ``workers`` (None for one: the jobs run here)."""
     if workers <= 1:
-        return [run_trial(j) for j in jobs]
+        yield None
+        return
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
@@ -247,12 +368,35 @@ def _map(jobs: list[tuple], workers: int) -> list[dict]:
     os.environ["OPENBLAS_NUM_THREADS"] = "1"
     try:
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
-            return list(ex.map(run_trial, jobs))
+            yield ex
     finally:
         if old is None:
             os.environ.pop("OPENBLAS_NUM_THREADS", None)
         else:
             os.environ["OPENBLAS_NUM_THREADS"] = old
+
+
+def open_cases(labels: list[str], duration: float) -> None:
+    """A worker's start: its rigs opened and the compiled loops loaded (while the parent
+    calibrates)."""
+    from vco_cosim.cosim import fastpath
+    from vco_cosim.tuning import rig_loop
+    from vco_cosim.tuning.linear_rig import limit_blas_threads
+
+    limit_blas_threads(1)
+    rig_loop.library()
+    fastpath.load_library()
+    for label in labels:
+        _Case.get(label, duration)
+
+
+def _map(jobs: list[tuple], ex: Any) -> list[dict]:
+    """run_trial of every job, in the jobs' order; the longest submitted first."""
+    if ex is None:
+        return [run_trial(j) for j in jobs]
+    order = sorted(range(len(jobs)), key=lambda i: -_job_cost(jobs[i]))
+    futures = {i: ex.submit(run_trial, jobs[i]) for i in order}
+    return [futures[i].result() for i in range(len(jobs))]
 
 
 def _rows(results: list[dict], labels: list[str], snr_db: float | None) -> list[dict]:
@@ -323,9 +467,8 @@ def plot_traces(traces: dict, path: Path) -> Path:
 @reproduction("table5.3", "Sum of the performance index (5.7): VCO-LQR-C vs VCO-LQR-A on S1-S5")
 def table_5_3(out_dir: Path, options: dict[str, Any]) -> Reproduction:
     t0 = time.perf_counter()
-    rows, traces = run_table(options, None)
+    (rows, traces), (rows_n, traces_n) = run_tables(options, (None, 20.0))
     figs = [plot_traces(traces, out_dir / "fig5_3to7_index.png")]
-    rows_n, traces_n = run_table(options, 20.0)
     figs.append(plot_traces(traces_n, out_dir / "fig5_sensor_noise_index.png"))
     size = sizes(options)
     notes = [
@@ -370,7 +513,7 @@ def guard_rows(duration: float, trials: int) -> list[dict[str, Any]]:
             for t in range(trials):
                 ctrl = design_controller("adaptive-lqr", {**params, "seed": t, "guard": guard}, H)
                 data = case.run(ctrl, scale * band_limited(n, t), t, 0.0)
-                y = data["acceleration_true"].to_numpy()
+                y = np.asarray(data["acceleration_true"], dtype=float)
                 diverged += int(len(y) < n or not np.all(np.isfinite(y)))
                 sums.append(_sum_l(y) if len(y) == n else math.inf)
                 rejected += int(ctrl.history["guard_rejected"].sum())

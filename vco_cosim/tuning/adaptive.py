@@ -1,14 +1,18 @@
-"""Fast runs of the adaptive VCO-LQR-A (chapter 5): the loop is linear between SPSA updates.
+"""Fast runs of the adaptive VCO-LQR-A (chapter 5), with the block's C kernel (vco_ctl).
 
-Between two gain changes (every m = 1000 samples) the adaptive controller is the linear
-Tustin compensator of its current gain (:meth:`AdaptiveLQRController.linear_matrices`),
-so each m-sample interval runs on a compiled loop and the state carries over:
+Without the stability guard the kernel runs NLSPSA (5.5)-(5.6) itself over the whole run
+(one compiled call) and the Python block replays the measured y afterwards
+(:meth:`AdaptiveLQRController.replay`); with the guard the kernel runs the observer and the
+block closes every evaluation of m samples (its eigenvalue test; fastpath.window_runner):
 
 - :func:`run_adaptive_linear` - a linear time-invariant rig (:mod:`.linear_rig`): the
-  exact sampled-data closed loop of each interval, simulated by the ``dss`` kernel;
+  rig's sampled step and the kernel in one compiled loop (:mod:`.rig_loop`); without a
+  compiler the exact sampled-data closed loop of each interval's Tustin compensator
+  (:meth:`AdaptiveLQRController.linear_matrices`, the state carried over), on the ``dss``
+  kernel;
 - :func:`run_adaptive_fmu` - any FMU rig (also time-varying, S2/S3): the master's compiled
-  loop (:mod:`vco_cosim.cosim.fastpath`) with the block's C kernel, interval by interval,
-  the Python block closing each evaluation (fastpath.window_runner).
+  loop (:mod:`vco_cosim.cosim.fastpath`); :func:`run_kernel_fmu` runs it with any
+  controller that has a C kernel.
 
 Both produce the master's columns for the same seed (same disturbance and sensor noise
 samples) and leave the controller's ``history``/``evaluations`` as ``step`` would; the
@@ -58,11 +62,26 @@ def run_adaptive_linear(
 
     ``disturbance``: samples d_0..d_n instead of the rig's signal (the noise keeps its seed).
     """
+    from vco_cosim.tuning.rig_loop import run_rig_loop, sensor_noise_of
+
     n = lin.n_steps(duration)
     controller.require_samples(n)
-    dist, noise = lin.signals(n, lin.seed if seed is None else seed, noise_std)
-    if disturbance is not None:
-        dist = _checked(disturbance, n)
+    seed = lin.seed if seed is None else seed
+    if disturbance is None:
+        dist, noise = lin.signals(n, seed, noise_std)
+    else:
+        dist, noise = _checked(disturbance, n), sensor_noise_of(lin, n, seed, noise_std)
+    rec = run_rig_loop(lin, controller, dist, noise, COLUMNS)
+    if rec is not None:
+        return _frame(lin.h, dist, rec, rec["acceleration_true"].size)
+    return _adaptive_intervals(lin, controller, dist, noise)
+
+
+def _adaptive_intervals(
+    lin: LinearRig, controller: Any, dist: np.ndarray, noise: np.ndarray
+) -> pd.DataFrame:
+    """The closed loop of each interval's Tustin realisation on the ``dss`` kernel."""
+    n = noise.size
     exc = excitation(dist, noise)
     controller.reset()
     nr = lin.model.order
@@ -92,31 +111,59 @@ def run_adaptive_fmu(
     noise_std: float | None = None,
     disturbance: np.ndarray | None = None,
 ) -> pd.DataFrame:
-    """VCO-LQR-A on an FMU rig with the master's compiled loop, interval by interval."""
+    """VCO-LQR-A on an FMU rig with the master's compiled loop (see the module docstring)."""
+    h = float(rig.step)
+    controller.require_samples(int(round(duration / h)))
+    if getattr(controller, "kind", "") != "adaptive-lqr":
+        raise SimulationError("run_adaptive_fmu runs an adaptive-lqr block (its C kernel)")
+    rec, rows = run_kernel_fmu(rig, controller, duration, seed=seed, noise_std=noise_std,
+                               disturbance=disturbance)  # fmt: skip
+    return _frame(h, rec["disturbance"], rec, rows)
+
+
+def run_kernel_fmu(
+    rig: Any,
+    controller: Any | None,
+    duration: float,
+    *,
+    seed: int | None = None,
+    noise_std: float | None = None,
+    disturbance: np.ndarray | None = None,
+) -> tuple[dict[str, np.ndarray], int]:
+    """A controller with a C kernel (None: passive) on an FMU rig with the master's compiled
+    loop (VCO-LQR-A as in the module docstring): the record (``disturbance`` and
+    :data:`COLUMNS`, n rows) and its valid rows (up to a divergence).
+
+    ``disturbance``: samples d_0..d_n instead of the rig's signal (not drawn then; the
+    noise keeps its seed)."""
     from vco_cosim.cosim import fastpath
     from vco_cosim.cosim.signals import disturbance_samples, rng_streams, sensor_noise
+    from vco_cosim.tuning.rig_loop import self_tuned, tuned_run
 
     h = float(rig.step)
     n = int(round(duration / h))
-    controller.require_samples(n)
     d_rng, s_rng = rng_streams(rig.seed if seed is None else seed)
-    dist = disturbance_samples(rig.disturbance, n, h, d_rng, rig.band)
+    if disturbance is None:
+        dist = disturbance_samples(rig.disturbance, n, h, d_rng, rig.band)
+    else:
+        dist = _checked(disturbance, n)
     std = rig.sensor_noise_std if noise_std is None else float(noise_std)
     noise = sensor_noise(std, n, s_rng)
-    if disturbance is not None:
-        dist = _checked(disturbance, n)
-    rec = {k: np.full(n, np.nan) for k in ("disturbance", *COLUMNS)}
+    rec = _fmu_record(n)
     rig.start(0.0)
-    controller.reset()
+    if controller is None:
+        from vco_cosim.cosim.master import NullController
+
+        controller = NullController(h)
     lib = fastpath.load_library()
     handles = [s.fmi_handles() for s in rig.slaves]
     if lib is None or any(hd is None for hd in handles):
-        raise SimulationError("run_adaptive_fmu needs FMI CS slaves and the compiled loop")
+        raise SimulationError("run_kernel_fmu needs FMI CS slaves and the compiled loop")
     s_c, a_c = _c_slaves(rig, handles, fastpath)
     params = fastpath.kernel_params(controller)
     kernel = None if params is None else fastpath.kernel_controller(lib, params)
-    if kernel is None or not kernel.adaptive:
-        raise SimulationError("run_adaptive_fmu runs an adaptive-lqr block (its C kernel)")
+    if kernel is None:
+        raise SimulationError("run_kernel_fmu runs a controller with a C kernel")
 
     def steps(k0: int, k1: int, j0: int, d: np.ndarray, nz: np.ndarray) -> Any:
         return fastpath.run_chunk(  # the arrays from row j0 = k0 on
@@ -124,13 +171,23 @@ def run_adaptive_fmu(
             rig.coupling_flags(), fastpath.record_struct(rec, j0),
         )  # fmt: skip
 
-    run = fastpath.window_runner(kernel, controller, steps)
-    status, k_stop, _, _ = run(0, n, 0, dist, noise)
-    if status == fastpath.DIVERGED:
-        return _frame(h, dist, rec, k_stop + 1)
-    if status != fastpath.DONE:
+    status, k_stop = tuned_run(kernel, controller, steps, n, dist, noise)
+    if status not in (fastpath.DONE, fastpath.DIVERGED):
         raise SimulationError(f"FMI error in the compiled loop at step {k_stop}")
-    return _frame(h, dist, rec, n)
+    done = n if status == fastpath.DONE else k_stop  # the steps completed
+    if self_tuned(kernel, controller):
+        final = kernel.theta() if status == fastpath.DONE else None
+        controller.replay(rec["acceleration"][:done], final)
+    return rec, n if status == fastpath.DONE else k_stop + 1
+
+
+def _fmu_record(n: int) -> dict[str, np.ndarray]:
+    """The compiled FMU loop's record: it writes the structure's signals of every step it
+    starts, the control and force only past the divergence checks (NaN where it stopped)."""
+    rec = {k: np.empty(n) for k in ("disturbance", *COLUMNS)}
+    rec["control"].fill(np.nan)
+    rec["force"].fill(np.nan)
+    return rec
 
 
 def _checked(disturbance: np.ndarray, n: int) -> np.ndarray:
