@@ -77,3 +77,73 @@ def test_a_diverging_loop_leaves_nan_after_the_stop() -> None:
     ref = simulate_linear(lin, LQR_MANUAL, 0.2, seed=3)
     assert np.isnan(y[:, 1]).any()
     np.testing.assert_array_equal(np.isnan(y[:, 1]), np.isnan(ref["acceleration"]))
+
+
+# --------------------------------------------------------------------------- dss_loss
+
+
+#: closed_loop_losses sums y² in sample order, loss_418 by BLAS's ddot (another order): for
+#: n positive terms the two sums differ by at most (n - 1) u relative each (Higham, 4.3)
+def _sum_order_tol(n: int) -> float:
+    return 2 * n * np.finfo(float).eps + ULPS
+
+
+def _loss_418_of_rows(y: np.ndarray) -> float:
+    acc, u = y[:, 1], y[:, 2]
+    return float((np.dot(acc, acc) + np.dot(u, u)) / acc.size)
+
+
+OTHER = design_controller("lqr", {"Q": [3.0, 4.0, 13.0, 4.0], "R": 2e-3}, 5e-5)
+
+
+@pytest.mark.parametrize("noise_std", [0.0, 0.3])
+def test_the_kernel_loss_is_loss_418_of_the_rows(noise_std) -> None:
+    lin = linear_rig(noise_std)
+    for ctrl in (LQR_MANUAL, OTHER):
+        ref = _loss_418_of_rows(fast_loss.loss_outputs(lin, ctrl, 0.2, seed=3))
+        (got,) = fast_loss.closed_loop_losses(lin, [ctrl], 0.2, seed=3)
+        assert got == pytest.approx(ref, rel=_sum_order_tol(4000))
+
+
+@pytest.mark.parametrize("noise_std", [0.0, 0.3])
+def test_a_pair_in_one_call_is_two_calls_bit_for_bit(noise_std) -> None:
+    lin = linear_rig(noise_std)
+    pair = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=9)
+    singles = [fast_loss.closed_loop_losses(lin, [c], 0.2, seed=9)[0] for c in (LQR_MANUAL, OTHER)]
+    assert pair == singles and pair[0] != pair[1]
+
+
+def test_two_and_four_lanes_give_the_same_numbers(monkeypatch) -> None:
+    """The AVX copy (4 lanes, where the CPU has it) adds the same products in the same
+    order as the 2-lane copy: element-wise IEEE arithmetic, no fused multiply-add."""
+    lin = linear_rig(0.3)
+    found = {}
+    for lanes in (2, 4):
+        monkeypatch.setattr(fast_loss, "LANES", lanes)
+        found[lanes] = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=4)
+    assert found[2] == found[4]
+
+
+def test_other_loop_sizes_give_the_rows_loss_too() -> None:
+    lin = linear_rig(preset="structure5")
+    ref = _loss_418_of_rows(fast_loss.loss_outputs(lin, LQR_MANUAL, 0.2, seed=5))
+    got = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, LQR_MANUAL], 0.2, seed=5)
+    assert got[0] == got[1] == pytest.approx(ref, rel=_sum_order_tol(4000))
+
+
+def test_a_diverging_loop_has_infinite_loss_and_leaves_its_partner() -> None:
+    lin = linear_rig(bound=1e-3)
+    assert fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=3) == [np.inf] * 2
+    wide = linear_rig(bound=1e9)
+    alone = fast_loss.closed_loop_losses(wide, [OTHER], 0.2, seed=3)[0]
+    unstable = _unstable_controller()
+    pair = fast_loss.closed_loop_losses(wide, [unstable, OTHER], 0.2, seed=3)
+    assert pair == [np.inf, alone]
+
+
+def _unstable_controller():
+    """LQR-Manual with its sign flipped: positive feedback, the loop diverges."""
+    from vco_cosim.control.base import DiscreteStateSpaceController
+
+    c = LQR_MANUAL
+    return DiscreteStateSpaceController(c.A, c.B, -50.0 * c.C, -50.0 * c.D, c.Ts)

@@ -30,6 +30,7 @@ from vco_cosim.tuning.rco import (
     run_trial,
     select_trial,
     selection_seeds,
+    shared_seed_evaluator,
     tune,
 )
 
@@ -336,3 +337,18 @@ def test_measuring_j_less_often_leaves_the_iterates_and_the_ends(rco_loss):
     pd.testing.assert_frame_equal(every[theta], sparse[theta])
     assert sparse["J"].isna().tolist() == [False, True, True, True, False, True, False]
     np.testing.assert_array_equal(sparse["J"].iloc[[0, 4, 6]], every["J"].iloc[[0, 4, 6]])
+
+
+def test_a_pair_on_one_seed_is_the_losses_one_at_a_time(rco_loss):
+    """RcoLoss.many (the SPSA pair in one kernel call) gives what single calls give, also
+    when one point has no design (R = 0: inf) and in the "fixed" noise mode."""
+    loss = replace(rco_loss, duration=0.05)
+    points = [np.ones(5), np.array([1.2, 0.9, 1.1, 1.0, 0.8]), np.array([1, 1, 1, 1, 0.0])]
+    for pair in (points[:2], points[1:], points[::-1][:2]):
+        assert loss.many(pair, 7) == [loss(p, 7) for p in pair]
+    assert math.isinf(loss.many(points[1:], 7)[1])
+    fixed = FixedSeed(loss, 5)
+    assert fixed.many(points[:2], 1) == [loss(p, 5) for p in points[:2]]
+    assert shared_seed_evaluator(loss, points[:2], (3, 3)) == [loss(p, 3) for p in points[:2]]
+    assert shared_seed_evaluator(loss, points[:2], (3, 4)) == [loss(points[0], 3),
+                                                               loss(points[1], 4)]  # fmt: skip

@@ -1,16 +1,22 @@
-"""The simulated loss (4.18) of the tuning, faster: the same numbers as
+"""The simulated loss (4.18) of the tuning, faster: the numbers of
 ``loss_418(simulate_linear(...))`` with less work per evaluation.
 
 - the kernel (``c/dss_loop.c``) reads the disturbance and the noise directly (no
   excitation matrix), skips the all-zero noise and vectorises across rows, with the sums of
   ``dss.c`` in the same order;
 - the disturbance of a seed is drawn once: with common random numbers the two SPSA
-  evaluations of an iteration (θ ± cΔ) share one record.
+  evaluations of an iteration (θ ± cΔ) share one record;
+- :func:`closed_loop_losses` runs those two closed loops in ONE kernel call (``dss_loss``),
+  interleaved, each explicitly vectorised across its rows (2 lanes, or 4 with AVX: the
+  same values, and the same as two calls), and sums y² and u² of (4.18) in C, in sample
+  order, without writing the rows (``loss_418`` takes BLAS's ``ddot``, whose order
+  depends on the BLAS kernel: the two differ in the last bits, <= n u relative).
 """
 
 from __future__ import annotations
 
 import ctypes
+import math
 from ctypes import POINTER, c_double, c_int, c_long
 from functools import cache
 from pathlib import Path
@@ -23,6 +29,8 @@ from vco_cosim.tuning.linear_rig import OUTPUTS, LinearRig, simulate_linear
 
 SOURCE = Path(__file__).with_name("c") / "dss_loop.c"
 _PD = POINTER(c_double)
+#: vector lanes of dss_loss: 0 the widest the CPU has (2 or 4: the same numbers)
+LANES = 0
 #: the outputs the loss needs, after acceleration_true (the divergence check's row)
 LOSS_ROWS = [OUTPUTS.index(c) for c in ("acceleration_true", "acceleration", "control")]
 
@@ -37,6 +45,21 @@ def _kernel() -> Any | None:
     fn = lib.dss_loop
     fn.restype = c_int
     fn.argtypes = [c_long] * 3 + [_PD] * 8 + [c_double, c_long, POINTER(c_long)]
+    return fn
+
+
+@cache
+def _loss_kernel() -> Any | None:
+    """The compiled dss_loss (the loss sums of one or two loops), or None."""
+    try:
+        lib = load_kernel(SOURCE, "dss_loop", "-O3")
+    except OSError:
+        return None
+    fn = lib.dss_loss
+    fn.restype = c_int
+    _PP = POINTER(_PD)
+    fn.argtypes = [c_long] * 4 + [_PP] * 5 + [_PD] * 2 + [c_double, _PD, POINTER(c_long)]
+    fn.argtypes += [POINTER(c_int), c_long]
     return fn
 
 
@@ -89,3 +112,60 @@ def loss_outputs(lin: LinearRig, controller: Any, duration: float, seed: int) ->
 def _general(lin: LinearRig, controller: Any, duration: float, seed: int) -> np.ndarray:
     run = simulate_linear(lin, controller, duration, seed=seed, columns=OUTPUTS)
     return np.column_stack([run[OUTPUTS[i]] for i in LOSS_ROWS])
+
+
+def closed_loop_losses(
+    lin: LinearRig, controllers: list[Any], duration: float, seed: int,
+    weights: tuple[float, float] = (1.0, 1.0),
+) -> list[float]:  # fmt: skip
+    """(4.18) (1/N)(W_y Σ y² + W_u Σ u²) of each controller's closed loop on the SAME
+    record of ``seed`` (inf after a divergence); one or two controllers per kernel call."""
+    fn = _loss_kernel()
+    n = lin.n_steps(duration)
+    systems = [lin.model.close(ctrl) for ctrl in controllers]
+    if fn is None or not _fits(systems):
+        return [_loss_of_rows(loss_outputs(lin, c, duration, seed), weights) for c in controllers]
+    d, noise = _SIGNALS.get(lin, n, seed)
+    m, nx = len(systems), systems[0][0].shape[0]
+    n_pad = -(-nx // 4) * 4
+    packed = [_packed(sys, n_pad) for sys in systems]
+    ptrs = [(_PD * m)(*(p[i].ctypes.data_as(_PD) for p in packed)) for i in range(5)]
+    sums = np.zeros(2 * m)
+    k_stop, stopped = (c_long * m)(), (c_int * m)()
+    noise_ptr = None if noise is None else noise.ctypes.data_as(_PD)
+    status = fn(
+        n, m, nx, n_pad, *ptrs, d.ctypes.data_as(_PD), noise_ptr,
+        float(lin.divergence_bound), sums.ctypes.data_as(_PD), k_stop, stopped, LANES,
+    )  # fmt: skip
+    if status != 0:  # sizes out of the kernel's range: one at a time, the general way
+        return [_loss_of_rows(loss_outputs(lin, c, duration, seed), weights) for c in controllers]
+    w_y, w_u = weights
+    return [
+        math.inf if stopped[s] else float((w_y * sums[2 * s] + w_u * sums[2 * s + 1]) / n)
+        for s in range(m)
+    ]
+
+
+def _fits(systems: list[tuple[np.ndarray, ...]]) -> bool:
+    """One or two loops of one order with the inputs [d_k, d_k+1, n_k] (dss_loss's case)."""
+    orders = {s[0].shape[0] for s in systems}
+    return 1 <= len(systems) <= 2 and len(orders) == 1 and all(s[1].shape[1] == 3 for s in systems)
+
+
+def _packed(system: tuple[np.ndarray, ...], n_pad: int) -> list[np.ndarray]:
+    """[At, Bt, Ct, Dt, x0] in dss_loss's layout (rows zero-padded to n_pad and 4)."""
+    a, b, c, dd = system
+    nx = a.shape[0]
+    at, bt = np.zeros((nx, n_pad)), np.zeros((3, n_pad))
+    at[:, :nx], bt[:, :nx] = a.T, b.T
+    ct, dt = np.zeros((nx, 4)), np.zeros((3, 4))
+    ct[:, :3], dt[:, :3] = c[LOSS_ROWS].T, dd[LOSS_ROWS].T
+    return [at, bt, ct, dt, np.zeros(n_pad)]
+
+
+def _loss_of_rows(y: np.ndarray, weights: tuple[float, float]) -> float:
+    """(4.18) of the rows of :func:`loss_outputs` (inf if not finite), as ``loss_418``."""
+    acc, u = y[:, 1], y[:, 2]
+    if not (np.all(np.isfinite(acc)) and np.all(np.isfinite(u))):
+        return math.inf
+    return float((weights[0] * np.dot(acc, acc) + weights[1] * np.dot(u, u)) / acc.size)

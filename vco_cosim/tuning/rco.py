@@ -25,7 +25,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -41,10 +41,10 @@ from vco_cosim.errors import ConfigError, DesignError, plain
 from vco_cosim.report.plots import save_png
 from vco_cosim.tomlfile import read_toml
 from vco_cosim.tuning.exact_loss import finite_horizon_expected_loss
-from vco_cosim.tuning.fast_loss import loss_outputs
+from vco_cosim.tuning.fast_loss import closed_loop_losses
 from vco_cosim.tuning.gains import TABLE_4_2, OfflineSettings, Parametrization
 from vco_cosim.tuning.linear_rig import LinearRig, limit_blas_threads
-from vco_cosim.tuning.spsa import SPSA
+from vco_cosim.tuning.spsa import SPSA, LossFunction, sequential_evaluator
 from vco_cosim.vco.model import design_plant
 from vco_cosim.vco.params import ActuatorParams, VCOParams
 
@@ -184,8 +184,24 @@ class RcoLoss:
         n = self.lin.n_steps(self.duration)
         if self.mode == "exact":
             return exact_loss(self.lin, controller, n, self.weights)
-        y = loss_outputs(self.lin, controller, self.duration, seed)  # same as simulate_linear
-        return loss_418(y[:, 1], y[:, 2], *self.weights)
+        return closed_loop_losses(self.lin, [controller], self.duration, seed, self.weights)[0]
+
+    def many(self, thetas: Sequence[np.ndarray], seed: int) -> list[float]:
+        """J at each θ on the SAME record of ``seed``: the values of ``self(θ, seed)`` one
+        at a time; in mode "simulated" the closed loops of a pair run in one kernel call."""
+        ctrls: dict[int, Any] = {}
+        for i, theta in enumerate(thetas):
+            with contextlib.suppress(DesignError):
+                ctrls[i] = self.designer.controller(self.psi(theta))
+        values = dict.fromkeys(range(len(thetas)), math.inf)
+        if self.mode == "simulated" and 1 <= len(ctrls) <= 2:
+            assert self.lin is not None
+            found = closed_loop_losses(self.lin, list(ctrls.values()), self.duration, seed,
+                                       self.weights)  # fmt: skip
+            values.update(zip(ctrls, found, strict=True))
+        else:
+            values.update({i: self.of_controller(c, seed) for i, c in ctrls.items()})
+        return [values[i] for i in range(len(thetas))]
 
     def expected(self, theta: np.ndarray) -> float:
         """The exact expected J at θ (needs the linear rig)."""
@@ -321,6 +337,7 @@ def run_trial(
         measure, settings.theta0(), a_gain, c_gain, lower=settings.lower,
         upper=settings.upper, d=settings.d, seed=np.random.SeedSequence([int(seed), int(trial)]),
         common_random_numbers=settings.noise == "common", on_nonfinite="reject",
+        evaluator=shared_seed_evaluator,
     )  # fmt: skip
     rows: list[list[Any]] = []
     try:
@@ -347,6 +364,17 @@ def run_trial(
     return frame
 
 
+def shared_seed_evaluator(
+    loss: LossFunction, points: Sequence[np.ndarray], seeds: Sequence[int]
+) -> list[float]:
+    """SPSA's evaluator: points that share one seed (common random numbers) in one call of
+    ``loss.many`` where the loss has it (the same values), otherwise one at a time."""
+    many = getattr(loss, "many", None)
+    if many is not None and len(set(seeds)) == 1:
+        return [float(v) for v in many(points, seeds[0])]
+    return sequential_evaluator(loss, points, seeds)
+
+
 @dataclass(frozen=True)
 class FixedSeed:
     """A loss that ignores the seed it is given: every evaluation sees the same record."""
@@ -356,6 +384,13 @@ class FixedSeed:
 
     def __call__(self, theta: np.ndarray, seed: int) -> float:
         return self.loss(theta, self.seed)
+
+    def many(self, thetas: Sequence[np.ndarray], seed: int) -> list[float]:
+        """The losses at ``thetas``, all on this loss's own record."""
+        many = getattr(self.loss, "many", None)
+        if many is None:
+            return [float(self.loss(t, self.seed)) for t in thetas]
+        return list(many(thetas, self.seed))
 
 
 def _worker_init() -> None:
