@@ -20,8 +20,8 @@ def _finite(rows, key="ours"):
 def quick(tmp_path_factory):
     base = tmp_path_factory.mktemp("ch4")
     t43 = run_reproduction("table4.3", base / "table4.3", {"quick": True})
-    t44 = run_reproduction("table4.4", base / "table4.4", {"quick": True})  # reuses 4.3
-    return t43, t44, json.loads((base / "table4.3" / "tuning_result.json").read_text())
+    t44 = run_reproduction("table4.4", base / "table4.4", {"quick": True})  # its own tuning
+    return t43, t44, json.loads((base / "table4.4" / "tuning_result.json").read_text())
 
 
 def _ej(rows) -> dict[str, float]:
@@ -55,6 +55,22 @@ def test_table_4_4_quick_rows_and_lqr_manual_acceptance(quick):
             assert abs(r["peak_hz_ours"] - r["peak_hz"]) < 2.0
 
 
+def test_table_4_4_tunes_in_its_own_folder_the_same_as_table_4_3(quick, tmp_path):
+    """table4.4 runs its own tuning (the same as table4.3's: same key, deterministic) and
+    reads no sibling folder: a planted table4.3 result with the right key is ignored."""
+    t43, _, data = quick
+    by43 = {r["quantity"]: r["ours"] for r in t43.rows}
+    assert data["J_final"] == by43["J_final"] and data["psi_final"][4] == by43["r"]
+    planted = {**data, "psi_best": [9.0, 9.0, 9.0, 9.0, 9.0]}
+    (tmp_path / "table4.3").mkdir()
+    (tmp_path / "table4.3" / "tuning_result.json").write_text(json.dumps(planted))
+    t44 = run_reproduction("table4.4", tmp_path / "table4.4", {"quick": True})
+    note = next(n for n in t44.notes if n.startswith("LQR-SPSA = "))
+    assert "9, 9, 9" not in note
+    own = json.loads((tmp_path / "table4.4" / "tuning_result.json").read_text())
+    assert own["psi_best"] == data["psi_best"]
+
+
 def test_table_4_4_quick_tuned_is_the_best_trial(quick):
     _, t44, data = quick
     ej = _ej(t44.rows)
@@ -79,7 +95,7 @@ def full_length(tmp_path_factory):
     base = tmp_path_factory.mktemp("ch4_full")
     opts = {"trials": 4, "workers": 2}
     t43 = run_reproduction("table4.3", base / "table4.3", opts)
-    t44 = run_reproduction("table4.4", base / "table4.4", opts)  # reuses the tuning of 4.3
+    t44 = run_reproduction("table4.4", base / "table4.4", opts)  # tunes again, the same
     return t43, t44
 
 

@@ -14,7 +14,8 @@ import pytest
 from vco_cosim.cli import main
 from vco_cosim.control.base import load_controller
 from vco_cosim.control.design import design_controller
-from vco_cosim.errors import ConfigError
+from vco_cosim.control.lqr import lqr_gain
+from vco_cosim.errors import ConfigError, DesignError
 from vco_cosim.tuning.gains import Parametrization
 from vco_cosim.tuning.linear_rig import LinearRig
 from vco_cosim.tuning.rco import (
@@ -352,3 +353,34 @@ def test_a_pair_on_one_seed_is_the_losses_one_at_a_time(rco_loss):
     assert shared_seed_evaluator(loss, points[:2], (3, 3)) == [loss(p, 3) for p in points[:2]]
     assert shared_seed_evaluator(loss, points[:2], (3, 4)) == [loss(points[0], 3),
                                                                loss(points[1], 4)]  # fmt: skip
+
+
+#: K from the Schur solution unrefined vs refined: both pass the backward-error test
+#: (eta < 1e-12, control/riccati.py), so each is exact for data within 1e-12 relative; a
+#: condition number of the LQR problem up to 1e6 keeps them within this of each other
+LEAN_RTOL = 1e-6
+
+
+@pytest.mark.parametrize("psi", [np.ones(5), np.array([3.0, 4.0, 13.8, 4.1, 2e-3])])
+def test_the_lean_loop_is_the_controller_up_to_rounding(rco_loss, psi):
+    lean = replace(rco_loss.designer, lean=True)
+    fast, ref = lean.loop(psi), rco_loss.designer.controller(psi)
+    for name in "ABCD":
+        a, b = getattr(fast, name), getattr(ref, name)
+        np.testing.assert_allclose(a, b, rtol=LEAN_RTOL, atol=LEAN_RTOL * np.max(np.abs(b)))
+    loss = replace(rco_loss, designer=lean, duration=0.05)
+    assert loss(psi, 3) == pytest.approx(replace(rco_loss, duration=0.05)(psi, 3), rel=LEAN_RTOL)
+
+
+def test_the_lean_gain_is_refined_when_not_accepted_as_it_is(rco_loss, monkeypatch):
+    """A Schur solution off by 1e-8 fails the backward-error test unrefined: the lean gain
+    is then the refined one (the same test, the same guarantee)."""
+    from vco_cosim.control import riccati
+
+    real = riccati.hamiltonian_schur_solution
+    monkeypatch.setattr(riccati, "hamiltonian_schur_solution", lambda c: real(c) * (1 + 1e-8))
+    with pytest.raises(DesignError, match="backward error"):
+        lqr_gain(rco_loss.designer._plant, np.ones(4), 1.0, max_refine=0)
+    psi = np.array([1.2, 0.9, 1.1, 1.0, 0.7])
+    np.testing.assert_array_equal(rco_loss.designer.gain(psi, refine=False),
+                                  rco_loss.designer.gain(psi))  # fmt: skip

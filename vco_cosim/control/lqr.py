@@ -51,10 +51,14 @@ class Compensator:
     D: NDArray[np.float64]
 
 
-def lqr_gain(plant: DesignPlant, q: NDArray[np.float64], r: float) -> CareSolution:
-    """Solve (4.17) for Q = diag(q), R = r (scaled, verified) and return K of (4.16)."""
+def lqr_gain(
+    plant: DesignPlant, q: NDArray[np.float64], r: float, max_refine: int = 8
+) -> CareSolution:
+    """Solve (4.17) for Q = diag(q), R = r (scaled, verified) and return K of (4.16)
+    (``max_refine``: see :func:`~vco_cosim.control.riccati.solve_care_scaled`)."""
     qm = np.diag(np.asarray(q, dtype=float))
-    return solve_care_scaled(plant.A, plant.B2, qm, np.array([[float(r)]]), what="LQR (4.17)")
+    rm = np.array([[float(r)]])
+    return solve_care_scaled(plant.A, plant.B2, qm, rm, "LQR (4.17)", max_refine)
 
 
 def lqg_compensator(

@@ -124,8 +124,11 @@ def scaled_care(A: Array, B: Array, Q: Array, R: Array) -> ScaledCare:
     return care.rescaled(np.asarray(scale[: A.shape[0]], dtype=float))
 
 
-def solve_scaled(care: ScaledCare, what: str) -> tuple[ScaledCare, Array, float]:
-    """Steps 2-3 of the module docstring: (final coordinates, P~ there, backward error)."""
+def solve_scaled(
+    care: ScaledCare, what: str, max_refine: int = 8
+) -> tuple[ScaledCare, Array, float]:
+    """Steps 2-3 of the module docstring: (final coordinates, P~ there, backward error);
+    at most ``max_refine`` Newton-Kleinman steps in step 3 (0: the Schur solution as is)."""
     p_s = _initial_solution(care, what)
     d = np.diag(p_s)
     if not np.all(np.isfinite(d)):
@@ -133,7 +136,7 @@ def solve_scaled(care: ScaledCare, what: str) -> tuple[ScaledCare, Array, float]
     floor = np.max(np.abs(d)) * 1e-30 + 1e-300
     factor = pow2(1.0 / np.sqrt(np.maximum(np.abs(d), floor)))
     care = care.rescaled(factor)
-    p_s = refine(care, factor[:, None] * p_s * factor[None, :])
+    p_s = refine(care, factor[:, None] * p_s * factor[None, :], max_refine)
     return care, p_s, backward_error(care.A, care.B, care.Q, care.R, p_s)
 
 
@@ -169,11 +172,15 @@ def hamiltonian_schur_solution(care: ScaledCare) -> Array | None:
 
 
 def solve_care_scaled(
-    A: Array, B: Array, Q: Array, R: Array, what: str = "Riccati equation"
+    A: Array, B: Array, Q: Array, R: Array, what: str = "Riccati equation", max_refine: int = 8
 ) -> CareSolution:
     """Solve the CARE in well-conditioned coordinates, accept it by its backward error there,
-    map it back and certify the closed-loop eigenvalues (stable beyond rounding)."""
-    care, p_s, eta = solve_scaled(scaled_care(A, B, Q, R), what)
+    map it back and certify the closed-loop eigenvalues (stable beyond rounding).
+
+    ``max_refine``: Newton-Kleinman steps at most after the Schur solution (0: none, the
+    acceptance test and the certificate unchanged; for callers that need P to within
+    :data:`BACKWARD_TOL`, not to the last bit, and retry with refinement on a DesignError)."""
+    care, p_s, eta = solve_scaled(scaled_care(A, B, Q, R), what, max_refine)
     if not eta < BACKWARD_TOL:
         raise DesignError(f"{what}: backward error {eta:.3g} exceeds {BACKWARD_TOL:g}")
     p = care.solution_to_original(p_s)

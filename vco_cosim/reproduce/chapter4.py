@@ -9,6 +9,13 @@ controller from the trials' mean weights (as Table 4.3 reports them) and the Tab
 weights on the RCO and Structure#5, from the exact sampled-data FRF (disturbance ->
 acceleration) of the linearised rig (:func:`vco_cosim.analysis.close_loop_sampled`, ZOH
 disturbance); each controller's exact E[J] on the RCO and its ratio to LQR-Manual's.
+
+table4.4 runs its own tuning into its own ``--out`` folder (``tuning_result.json``,
+``history.csv``; reused from there while the key matches): it never reads another
+reproduction's folder, so what it reports is what it computed. The tuning's loss uses the
+lean LQR design (:class:`~vco_cosim.tuning.rco.LqrDesigner`, ``lean``): the realised SPSA
+trials differ from the refined design's in rounding only (SPSA amplifies that; their
+statistics do not change); the Table 4.4 controllers are designed in full.
 """
 
 from __future__ import annotations
@@ -37,7 +44,7 @@ THESIS_44 = {
     ("LQR-SPSA", "S5", 407.0): -2.30,
 }
 PEAKS = {"RCO": (146.0,), "S5": (156.0, 407.0)}
-CACHE_VERSION = 2  # tuning_result.json layout (2: the best trial and its ψ)
+CACHE_VERSION = 3  # tuning_result.json (2: the best trial and its ψ; 3: the lean design)
 J_OPTIMAL_CACHE_VERSION = 1  # j_optimal_weights.json
 #: J(θ_k) of Fig. 4.3 measured every J_EVERY iterations (and at k = 0 and C_stop, the
 #: table's J0 and J_final): each is one more run on its own seed, apart from the SPSA pair,
@@ -78,7 +85,7 @@ def rco_loss(settings: Any) -> Any:
 
     cfg = rco_config()
     lin = LinearRig.from_config(cfg)
-    designer = designer_from_config(cfg, lin.actuator_nominal)
+    designer = designer_from_config(cfg, lin.actuator_nominal, lean=True)
     return RcoLoss(designer, settings.parametrization(), lin, settings.loss, settings.duration)
 
 
@@ -375,16 +382,14 @@ def _ej_row(controller: str, value: float, unit: str) -> dict[str, Any]:
 
 @reproduction("table4.4", "Peak reductions of LQR-Manual and LQR-SPSA on the RCO and Structure#5")
 def table_4_4(out_dir: Path, options: dict[str, Any]) -> Reproduction:
-    shared = out_dir.parent / "table4.3"
-    source = shared if (shared / "tuning_result.json").is_file() else out_dir
-    data = run_tuning(source, options)
+    data = run_tuning(out_dir, options)  # its own tuning (or its own folder's cache)
     extra = {**log_tuned_weights(out_dir.parent / "beyond4.8"),
              **cached_j_optimal_weights(out_dir)}  # fmt: skip
     weights = table_weights(data, extra)
     ctrls = _controllers(weights)
     rows, frf = peak_rows(ctrls)
     rows += expected_j_rows(ctrls)
-    rows += per_trial_rows(source / "history.csv")
+    rows += per_trial_rows(out_dir / "history.csv")
     fig = _plot_44(frf, out_dir / "fig4_6_frf.png")
     scores = ", ".join(f"{v:.4f}" for v in data["J_final_expected_trials"])
     notes = [

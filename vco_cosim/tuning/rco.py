@@ -36,7 +36,7 @@ import pandas as pd
 from vco_cosim.atomic import write_csv
 from vco_cosim.control.base import DiscreteStateSpaceController
 from vco_cosim.control.kalman import DEFAULT_NOISE_RATIO, kalman_gain
-from vco_cosim.control.lqr import discretize, lqg_compensator, lqr_gain
+from vco_cosim.control.lqr import Compensator, discretize, lqg_compensator, lqr_gain
 from vco_cosim.errors import ConfigError, DesignError, plain
 from vco_cosim.report.plots import save_png
 from vco_cosim.tomlfile import read_toml
@@ -73,7 +73,12 @@ class LqrDesigner:
 
     ``controller(psi)`` gives the same matrices as ``design_controller("lqr", {"Q": ψ1..4,
     "R": ψ5, ...})`` (the same functions in the same order); only the VCO checks and the
-    design record are skipped.
+    design record are skipped. ``loop(psi)``, what the loss closes, is that controller's
+    (A, B, C, D); with ``lean`` it is made with less work per SPSA point: the Riccati
+    solution accepted without Newton refinement when it passes the same backward-error
+    test and certificate (:func:`~vco_cosim.control.riccati.solve_care_scaled`; refined
+    otherwise), one LU for the Tustin map, no controller object. It then differs from
+    ``controller(psi)`` in the last bits (K to ~1e-13 relative), and so do the iterates.
     """
 
     sample_time: float
@@ -81,18 +86,30 @@ class LqrDesigner:
     vco: VCOParams = field(default_factory=VCOParams)
     noise_ratio: float = DEFAULT_NOISE_RATIO
     discretization: str = "tustin"
+    lean: bool = False
 
     def __post_init__(self) -> None:
         plant = design_plant(self.actuator, self.vco)
         object.__setattr__(self, "_plant", plant)
         object.__setattr__(self, "_L", kalman_gain(plant, self.noise_ratio).L)
 
-    def gain(self, psi: np.ndarray) -> np.ndarray:
-        """K of (4.16) for Q = diag(ψ1..ψ4), R = ψ5."""
+    def gain(self, psi: np.ndarray, refine: bool = True) -> np.ndarray:
+        """K of (4.16) for Q = diag(ψ1..ψ4), R = ψ5 (``refine=False``: see ``lean``)."""
         psi = np.asarray(psi, dtype=float)
         if psi.shape != (5,) or not np.all(np.isfinite(psi)) or np.any(psi <= 0):
             raise DesignError(f"tuning parameters must be 5 finite positive numbers, got {psi}")
-        return lqr_gain(self._plant, psi[:4], float(psi[4])).K  # type: ignore[attr-defined]
+        plant, q, r = self._plant, psi[:4], float(psi[4])  # type: ignore[attr-defined]
+        if not refine:
+            with contextlib.suppress(DesignError):  # not accepted unrefined: refine
+                return lqr_gain(plant, q, r, max_refine=0).K
+        return lqr_gain(plant, q, r).K
+
+    def loop(self, psi: np.ndarray) -> Any:
+        """The discrete compensator's (A, B, C, D) for ψ, as the loss closes it."""
+        if not self.lean or self.discretization != "tustin":
+            return self.controller(psi)
+        comp = lqg_compensator(self._plant, self.gain(psi, refine=False), self._L)  # type: ignore[attr-defined]
+        return _tustin_one_lu(comp, self.sample_time)
 
     def controller(self, psi: np.ndarray) -> Any:
         """The discrete LQG compensator for ψ (design record: its parameters only)."""
@@ -113,7 +130,22 @@ class LqrDesigner:
         }
 
 
-def designer_from_config(cfg: Any, actuator_nominal: dict[str, float]) -> LqrDesigner:
+def _tustin_one_lu(comp: Compensator, ts: float) -> Compensator:
+    """:func:`~vco_cosim.control.discrete.tustin`'s map, the solves with M = I - (ts/2) A
+    in two calls: Ad = M^-1 (I + (ts/2) A), Bd = M^-1 ts B, Cd = C M^-1, Dd = D + C Bd / 2."""
+    half = 0.5 * ts
+    eye = np.eye(comp.A.shape[0])
+    m = eye - half * comp.A
+    n = comp.A.shape[0]
+    ab = np.linalg.solve(m, np.hstack([eye + half * comp.A, ts * comp.B]))
+    cd = np.linalg.solve(m.T, comp.C.T).T
+    bd = ab[:, n:]
+    return Compensator(ab[:, :n], bd, cd, comp.D + 0.5 * (comp.C @ bd))
+
+
+def designer_from_config(
+    cfg: Any, actuator_nominal: dict[str, float], lean: bool = False
+) -> LqrDesigner:
     """LqrDesigner from a rig config's [controller] (noise_ratio, discretization) and [vco]."""
     ctrl = dict(cfg.controller)
     ratio = ctrl.get("kalman_noise_ratio", ctrl.get("noise_ratio", DEFAULT_NOISE_RATIO))
@@ -123,6 +155,7 @@ def designer_from_config(cfg: Any, actuator_nominal: dict[str, float]) -> LqrDes
         VCOParams(**cfg.vco),
         float(ratio),
         str(ctrl.get("discretization", "tustin")),
+        lean,
     )
 
 
@@ -171,7 +204,7 @@ class RcoLoss:
 
     def __call__(self, theta: np.ndarray, seed: int) -> float:
         try:
-            ctrl = self.designer.controller(self.psi(theta))
+            ctrl = self.designer.loop(self.psi(theta))
         except DesignError:
             return math.inf
         return self.of_controller(ctrl, seed)
@@ -192,7 +225,7 @@ class RcoLoss:
         ctrls: dict[int, Any] = {}
         for i, theta in enumerate(thetas):
             with contextlib.suppress(DesignError):
-                ctrls[i] = self.designer.controller(self.psi(theta))
+                ctrls[i] = self.designer.loop(self.psi(theta))
         values = dict.fromkeys(range(len(thetas)), math.inf)
         if self.mode == "simulated" and 1 <= len(ctrls) <= 2:
             assert self.lin is not None
