@@ -357,7 +357,8 @@ def test_a_pair_on_one_seed_is_the_losses_one_at_a_time(rco_loss):
 
 #: K from the Schur solution unrefined vs refined: both pass the backward-error test
 #: (eta < 1e-12, control/riccati.py), so each is exact for data within 1e-12 relative; a
-#: condition number of the LQR problem up to 1e6 keeps them within this of each other
+#: normwise condition number of the LQR problem up to 1e6 keeps the matrices within this
+#: of each other, relative to each matrix's largest entry (measured: ~5e-11)
 LEAN_RTOL = 1e-6
 
 
@@ -367,7 +368,7 @@ def test_the_lean_loop_is_the_controller_up_to_rounding(rco_loss, psi):
     fast, ref = lean.loop(psi), rco_loss.designer.controller(psi)
     for name in "ABCD":
         a, b = getattr(fast, name), getattr(ref, name)
-        np.testing.assert_allclose(a, b, rtol=LEAN_RTOL, atol=LEAN_RTOL * np.max(np.abs(b)))
+        assert np.max(np.abs(a - b)) <= LEAN_RTOL * np.max(np.abs(b)), name
     loss = replace(rco_loss, designer=lean, duration=0.05)
     assert loss(psi, 3) == pytest.approx(replace(rco_loss, duration=0.05)(psi, 3), rel=LEAN_RTOL)
 

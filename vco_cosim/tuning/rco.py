@@ -78,7 +78,8 @@ class LqrDesigner:
     solution accepted without Newton refinement when it passes the same backward-error
     test and certificate (:func:`~vco_cosim.control.riccati.solve_care_scaled`; refined
     otherwise), one LU for the Tustin map, no controller object. It then differs from
-    ``controller(psi)`` in the last bits (K to ~1e-13 relative), and so do the iterates.
+    ``controller(psi)`` by rounding (K normwise ~1e-11 relative, its small x0 entry ~1e-8;
+    J ~1e-13), which SPSA's iterates amplify (not their statistics).
     """
 
     sample_time: float
