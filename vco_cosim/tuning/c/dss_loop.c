@@ -102,15 +102,15 @@ typedef double v4d __attribute__((vector_size(32)));
         VT y[4 / W], xn[NMAX / W], t;                                                       \
         double yk[4];                                                                       \
         long j, v;                                                                          \
-        for (v = 0; v < 4 / W; v++) y[v] = (VT){0.0};                                       \
-        for (j = 0; j < nx; j++) {                                                          \
+        _Pragma("GCC unroll 16") for (v = 0; v < 4 / W; v++) y[v] = (VT){0.0};                                       \
+        _Pragma("GCC unroll 16") for (j = 0; j < nx; j++) {                                                          \
             const double xj = x[j];                                                         \
-            for (v = 0; v < 4 / W; v++) {                                                   \
+            _Pragma("GCC unroll 16") for (v = 0; v < 4 / W; v++) {                                                   \
                 memcpy(&t, Ct + j * 4 + v * W, sizeof t);                                   \
                 y[v] += t * xj;                                                             \
             }                                                                               \
         }                                                                                   \
-        for (v = 0; v < 4 / W; v++) {                                                       \
+        _Pragma("GCC unroll 16") for (v = 0; v < 4 / W; v++) {                                                       \
             memcpy(&t, Dt + v * W, sizeof t);                                               \
             y[v] += t * e0;                                                                 \
             memcpy(&t, Dt + 4 + v * W, sizeof t);                                           \
@@ -125,15 +125,15 @@ typedef double v4d __attribute__((vector_size(32)));
             return 1;                                                                       \
         sums[0] += yk[1] * yk[1];                                                           \
         sums[1] += yk[2] * yk[2];                                                           \
-        for (v = 0; v < np / W; v++) xn[v] = (VT){0.0};                                     \
-        for (j = 0; j < nx; j++) {                                                          \
+        _Pragma("GCC unroll 16") for (v = 0; v < np / W; v++) xn[v] = (VT){0.0};                                     \
+        _Pragma("GCC unroll 16") for (j = 0; j < nx; j++) {                                                          \
             const double xj = x[j], *aj = At + j * np;                                      \
-            for (v = 0; v < np / W; v++) {                                                  \
+            _Pragma("GCC unroll 16") for (v = 0; v < np / W; v++) {                                                  \
                 memcpy(&t, aj + v * W, sizeof t);                                           \
                 xn[v] += t * xj;                                                            \
             }                                                                               \
         }                                                                                   \
-        for (v = 0; v < np / W; v++) {                                                      \
+        _Pragma("GCC unroll 16") for (v = 0; v < np / W; v++) {                                                      \
             VT s;                                                                           \
             memcpy(&t, Bt + v * W, sizeof t);                                               \
             s = xn[v] + t * e0;                                                             \
