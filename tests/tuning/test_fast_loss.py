@@ -147,3 +147,15 @@ def _unstable_controller():
 
     c = LQR_MANUAL
     return DiscreteStateSpaceController(c.A, c.B, -50.0 * c.C, -50.0 * c.D, c.Ts)
+
+
+def test_loops_the_kernel_does_not_cover_take_the_rows(monkeypatch) -> None:
+    """Where the measured acceleration is not acceleration_true + n_k exactly (another
+    sensor model), the loss comes from the general rows, the same value to rounding."""
+    lin = linear_rig(0.3)
+    fast = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=3)
+    monkeypatch.setattr(fast_loss, "_noise_is_added", lambda system: False)
+    general = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=3)
+    assert general == pytest.approx(fast, rel=_sum_order_tol(4000))
+    rows = fast_loss.loss_outputs(lin, OTHER, 0.2, seed=3)
+    assert general[1] == _loss_418_of_rows(rows)

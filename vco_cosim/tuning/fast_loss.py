@@ -58,7 +58,7 @@ def _loss_kernel() -> Any | None:
     fn = lib.dss_loss
     fn.restype = c_int
     _PP = POINTER(_PD)
-    fn.argtypes = [c_long] * 4 + [_PP] * 5 + [_PD] * 2 + [c_double, _PD, POINTER(c_long)]
+    fn.argtypes = [c_long] * 4 + [_PP] * 3 + [_PD] * 2 + [c_double, _PD, POINTER(c_long)]
     fn.argtypes += [POINTER(c_int), c_long]
     return fn
 
@@ -127,9 +127,9 @@ def closed_loop_losses(
         return [_loss_of_rows(loss_outputs(lin, c, duration, seed), weights) for c in controllers]
     d, noise = _SIGNALS.get(lin, n, seed)
     m, nx = len(systems), systems[0][0].shape[0]
-    n_pad = -(-nx // 4) * 4
+    n_pad = -(-(nx + 2) // 4) * 4
     packed = [_packed(sys, n_pad) for sys in systems]
-    ptrs = [(_PD * m)(*(p[i].ctypes.data_as(_PD) for p in packed)) for i in range(5)]
+    ptrs = [(_PD * m)(*(p[i].ctypes.data_as(_PD) for p in packed)) for i in range(3)]
     sums = np.zeros(2 * m)
     k_stop, stopped = (c_long * m)(), (c_int * m)()
     noise_ptr = None if noise is None else noise.ctypes.data_as(_PD)
@@ -146,21 +146,37 @@ def closed_loop_losses(
     ]
 
 
+_TRUE, _ACC, _U = (OUTPUTS.index(c) for c in ("acceleration_true", "acceleration", "control"))
+_NOISE_ONLY = np.array([0.0, 0.0, 1.0])  # acceleration = acceleration_true + n_k
+
+
 def _fits(systems: list[tuple[np.ndarray, ...]]) -> bool:
-    """One or two loops of one order with the inputs [d_k, d_k+1, n_k] (dss_loss's case)."""
+    """dss_loss's case: one or two loops of one order, inputs [d_k, d_k+1, n_k], and the
+    measured acceleration exactly acceleration_true + n_k (the same C row, D row + n_k)."""
     orders = {s[0].shape[0] for s in systems}
-    return 1 <= len(systems) <= 2 and len(orders) == 1 and all(s[1].shape[1] == 3 for s in systems)
+    return 1 <= len(systems) <= 2 and len(orders) == 1 and all(_noise_is_added(s) for s in systems)
+
+
+def _noise_is_added(system: tuple[np.ndarray, ...]) -> bool:
+    _, b, c, dd = system
+    return (
+        b.shape[1] == 3
+        and np.array_equal(c[_ACC], c[_TRUE])
+        and np.array_equal(dd[_ACC], dd[_TRUE] + _NOISE_ONLY)
+        and not np.any(dd[_TRUE])
+    )
 
 
 def _packed(system: tuple[np.ndarray, ...], n_pad: int) -> list[np.ndarray]:
-    """[At, Bt, Ct, Dt, x0] in dss_loss's layout (rows zero-padded to n_pad and 4)."""
+    """[Mt, Et, x0] in dss_loss's layout: M = [A; C_true; C_u], E = [B; D_true; D_u],
+    transposed, rows zero-padded to n_pad."""
     a, b, c, dd = system
     nx = a.shape[0]
-    at, bt = np.zeros((nx, n_pad)), np.zeros((3, n_pad))
-    at[:, :nx], bt[:, :nx] = a.T, b.T
-    ct, dt = np.zeros((nx, 4)), np.zeros((3, 4))
-    ct[:, :3], dt[:, :3] = c[LOSS_ROWS].T, dd[LOSS_ROWS].T
-    return [at, bt, ct, dt, np.zeros(n_pad)]
+    mt, et = np.zeros((nx, n_pad)), np.zeros((3, n_pad))
+    mt[:, :nx], et[:, :nx] = a.T, b.T
+    mt[:, nx], mt[:, nx + 1] = c[_TRUE], c[_U]
+    et[:, nx], et[:, nx + 1] = dd[_TRUE], dd[_U]
+    return [mt, et, np.zeros(n_pad)]
 
 
 def _loss_of_rows(y: np.ndarray, weights: tuple[float, float]) -> float:

@@ -77,82 +77,65 @@ int dss_loop(long n, long nx, long ny, const double *restrict At, const double *
 /*
  * dss_loss - the loss sums of (4.18) for m = 1 or 2 closed loops driven by the SAME
  * d and noise (the SPSA pair theta +- c Delta under common random numbers), interleaved
- * in one loop. Each system's arithmetic is that of dss_loop (per output and state row the
+ * in one loop. Each system's arithmetic is that of dss_loop (per state and output row the
  * same products added in the same order, IEEE double, no contraction), only done several
  * rows at a time (GCC vector extensions, element-wise: 2 lanes (SSE2, NEON), or 4 (AVX,
- * chosen at run time where the CPU has it; no FMA, so the same numbers).
+ * chosen at run time where the CPU has it; no FMA), so the same numbers.
  *
- * Layout (rows zero-padded to np, a multiple of 4, so the padded rows stay exactly 0):
- * At[j*np + i] = A[i][j] (nx columns j), Bt[c*np + i] = B[i][c] (c = 0..2: d_k, d_k+1,
- * n_k); Ct[j*4 + i] = C[i][j], Dt[c*4 + i] = D[i][c] for the output rows i = 0..2
- * [acceleration_true, acceleration, control] (row 3: zeros). A system stops (stopped[s] =
- * 1, k_stop[s] = k) at the first k where |y_k[0]| > bound or an output is not finite;
- * sums[2 s] = sum_k y_k[1]^2 and sums[2 s + 1] = sum_k y_k[2]^2 over the steps before
- * (added in k order). Return 2 (nothing computed) if the sizes are out of range.
+ * The state update and the outputs are one product: the rows of M are those of A, then
+ * the acceleration_true row of C, then the control row (the measured acceleration is
+ * acceleration_true + n_k: the caller checks that C and D say so exactly, so adding n_k
+ * here is what dss_loop's D row adds), the columns of E are those of [B; D] for d_k,
+ * d_{k+1}, n_k. Layout (rows zero-padded to np, a multiple of 4, >= nx + 2):
+ * Mt[j*np + i] = M[i][j] (nx columns), Et[c*np + i] = E[i][c]; x holds np doubles.
+ * A system stops (stopped[s] = 1, k_stop[s] = k) at the first k where
+ * |acceleration_true_k| > bound or an output is not finite; sums[2 s] = sum_k acc_k^2
+ * and sums[2 s + 1] = sum_k u_k^2 over the steps before (added in k order). Return 2
+ * (nothing computed) if the sizes are out of range.
  */
 typedef double v2d __attribute__((vector_size(16)));
 typedef double v4d __attribute__((vector_size(32)));
 
 #define LOSS_STEP(NAME, VT, W, ATTR)                                                        \
-    static inline ATTR int NAME(const long nx, const long np, const double *restrict At,    \
-                                const double *restrict Bt, const double *restrict Ct,       \
-                                const double *restrict Dt, double *restrict x, double e0,   \
+    static inline ATTR int NAME(const long nx, const long np, const double *restrict Mt,    \
+                                const double *restrict Et, double *restrict x, double e0,   \
                                 double e1, double e2, int noisy, double bound,              \
                                 double *restrict sums) {                                    \
-        VT y[4 / W], xn[NMAX / W], t;                                                       \
-        double yk[4];                                                                       \
+        VT z[NMAX / W], t;                                                                  \
+        double a, acc, u;                                                                   \
         long j, v;                                                                          \
-        _Pragma("GCC unroll 16") for (v = 0; v < 4 / W; v++) y[v] = (VT){0.0};                                       \
-        _Pragma("GCC unroll 16") for (j = 0; j < nx; j++) {                                                          \
-            const double xj = x[j];                                                         \
-            _Pragma("GCC unroll 16") for (v = 0; v < 4 / W; v++) {                                                   \
-                memcpy(&t, Ct + j * 4 + v * W, sizeof t);                                   \
-                y[v] += t * xj;                                                             \
+        _Pragma("GCC unroll 16") for (v = 0; v < np / W; v++) z[v] = (VT){0.0};            \
+        _Pragma("GCC unroll 16") for (j = 0; j < nx; j++) {                                 \
+            const double xj = x[j], *mj = Mt + j * np;                                      \
+            _Pragma("GCC unroll 16") for (v = 0; v < np / W; v++) {                         \
+                memcpy(&t, mj + v * W, sizeof t);                                           \
+                z[v] += t * xj;                                                             \
             }                                                                               \
         }                                                                                   \
-        _Pragma("GCC unroll 16") for (v = 0; v < 4 / W; v++) {                                                       \
-            memcpy(&t, Dt + v * W, sizeof t);                                               \
-            y[v] += t * e0;                                                                 \
-            memcpy(&t, Dt + 4 + v * W, sizeof t);                                           \
-            y[v] += t * e1;                                                                 \
+        _Pragma("GCC unroll 16") for (v = 0; v < np / W; v++) {                             \
+            memcpy(&t, Et + v * W, sizeof t);                                               \
+            z[v] += t * e0;                                                                 \
+            memcpy(&t, Et + np + v * W, sizeof t);                                          \
+            z[v] += t * e1;                                                                 \
             if (noisy) {                                                                    \
-                memcpy(&t, Dt + 8 + v * W, sizeof t);                                       \
-                y[v] += t * e2;                                                             \
+                memcpy(&t, Et + 2 * np + v * W, sizeof t);                                  \
+                z[v] += t * e2;                                                             \
             }                                                                               \
+            memcpy(x + v * W, z + v, sizeof t);                                             \
         }                                                                                   \
-        memcpy(yk, y, sizeof yk);                                                           \
-        if (!isfinite(yk[0]) || !isfinite(yk[1]) || !isfinite(yk[2]) || fabs(yk[0]) > bound) \
-            return 1;                                                                       \
-        sums[0] += yk[1] * yk[1];                                                           \
-        sums[1] += yk[2] * yk[2];                                                           \
-        _Pragma("GCC unroll 16") for (v = 0; v < np / W; v++) xn[v] = (VT){0.0};                                     \
-        _Pragma("GCC unroll 16") for (j = 0; j < nx; j++) {                                                          \
-            const double xj = x[j], *aj = At + j * np;                                      \
-            _Pragma("GCC unroll 16") for (v = 0; v < np / W; v++) {                                                  \
-                memcpy(&t, aj + v * W, sizeof t);                                           \
-                xn[v] += t * xj;                                                            \
-            }                                                                               \
-        }                                                                                   \
-        _Pragma("GCC unroll 16") for (v = 0; v < np / W; v++) {                                                      \
-            VT s;                                                                           \
-            memcpy(&t, Bt + v * W, sizeof t);                                               \
-            s = xn[v] + t * e0;                                                             \
-            memcpy(&t, Bt + np + v * W, sizeof t);                                          \
-            s += t * e1;                                                                    \
-            if (noisy) {                                                                    \
-                memcpy(&t, Bt + 2 * np + v * W, sizeof t);                                  \
-                s += t * e2;                                                                \
-            }                                                                               \
-            memcpy(x + v * W, &s, sizeof s);                                                \
-        }                                                                                   \
+        a = x[nx];                                                                          \
+        u = x[nx + 1];                                                                      \
+        acc = noisy ? a + e2 : a;                                                           \
+        if (!isfinite(a) || !isfinite(acc) || !isfinite(u) || fabs(a) > bound) return 1;   \
+        sums[0] += acc * acc;                                                               \
+        sums[1] += u * u;                                                                   \
         return 0;                                                                           \
     }
 
 /* The loop over k for m systems, each step of each system by STEP. */
 #define LOSS_LOOP(NAME, STEP, ATTR)                                                         \
     static inline ATTR void NAME(long n, const long m, const long nx, const long np,        \
-                                 const double *const *At, const double *const *Bt,          \
-                                 const double *const *Ct, const double *const *Dt,          \
+                                 const double *const *Mt, const double *const *Et,          \
                                  double *const *x, const double *restrict d,                \
                                  const double *restrict noise, double bound,                \
                                  double *restrict sums, long *restrict k_stop,              \
@@ -163,8 +146,8 @@ typedef double v4d __attribute__((vector_size(32)));
             const double e0 = d[k], e1 = d[k + 1], e2 = noise ? noise[k] : 0.0;             \
             for (s = 0; s < m; s++) {                                                       \
                 if (stopped[s]) continue;                                                   \
-                if (STEP(nx, np, At[s], Bt[s], Ct[s], Dt[s], x[s], e0, e1, e2, noise != 0,  \
-                         bound, sums + 2 * s)) {                                            \
+                if (STEP(nx, np, Mt[s], Et[s], x[s], e0, e1, e2, noise != 0, bound,         \
+                         sums + 2 * s)) {                                                   \
                     stopped[s] = 1;                                                         \
                     k_stop[s] = k;                                                          \
                     alive--;                                                                \
@@ -177,15 +160,15 @@ typedef double v4d __attribute__((vector_size(32)));
 LOSS_STEP(step_v2, v2d, 2, INLINE)
 LOSS_LOOP(loop_v2, step_v2, INLINE)
 
-/* The RCO loop (10 states padded to 12, one or two systems) and any other size. */
-static void run_v2(long n, long m, long nx, long np, const double *const *At,
-                   const double *const *Bt, const double *const *Ct, const double *const *Dt,
-                   double *const *x, const double *d, const double *noise, double bound,
-                   double *sums, long *k_stop, int *stopped) {
+/* The RCO pair (10 states + 2 outputs = 12 rows) and any other size. */
+static void run_v2(long n, long m, long nx, long np, const double *const *Mt,
+                   const double *const *Et, double *const *x, const double *d,
+                   const double *noise, double bound, double *sums, long *k_stop,
+                   int *stopped) {
     if (nx == 10 && np == 12 && m == 2)
-        loop_v2(n, 2, 10, 12, At, Bt, Ct, Dt, x, d, noise, bound, sums, k_stop, stopped);
+        loop_v2(n, 2, 10, 12, Mt, Et, x, d, noise, bound, sums, k_stop, stopped);
     else
-        loop_v2(n, m, nx, np, At, Bt, Ct, Dt, x, d, noise, bound, sums, k_stop, stopped);
+        loop_v2(n, m, nx, np, Mt, Et, x, d, noise, bound, sums, k_stop, stopped);
 }
 
 #if defined(__x86_64__) && defined(__GNUC__)
@@ -195,24 +178,23 @@ LOSS_STEP(step_v4, v4d, 4, AVX)
 LOSS_LOOP(loop_v4, step_v4, AVX)
 
 __attribute__((target("avx"))) static void
-run_v4(long n, long m, long nx, long np, const double *const *At, const double *const *Bt,
-       const double *const *Ct, const double *const *Dt, double *const *x, const double *d,
-       const double *noise, double bound, double *sums, long *k_stop, int *stopped) {
+run_v4(long n, long m, long nx, long np, const double *const *Mt, const double *const *Et,
+       double *const *x, const double *d, const double *noise, double bound, double *sums,
+       long *k_stop, int *stopped) {
     if (nx == 10 && np == 12 && m == 2)
-        loop_v4(n, 2, 10, 12, At, Bt, Ct, Dt, x, d, noise, bound, sums, k_stop, stopped);
+        loop_v4(n, 2, 10, 12, Mt, Et, x, d, noise, bound, sums, k_stop, stopped);
     else
-        loop_v4(n, m, nx, np, At, Bt, Ct, Dt, x, d, noise, bound, sums, k_stop, stopped);
+        loop_v4(n, m, nx, np, Mt, Et, x, d, noise, bound, sums, k_stop, stopped);
 }
 #endif
 
 /* lanes: 0 the widest the CPU has, 2 or 4 to choose (4 falls back to 2 without AVX). */
-int dss_loss(long n, long m, long nx, long np, const double *const *At,
-             const double *const *Bt, const double *const *Ct, const double *const *Dt,
-             double *const *x, const double *restrict d, const double *restrict noise,
-             double bound, double *restrict sums, long *restrict k_stop,
-             int *restrict stopped, long lanes) {
+int dss_loss(long n, long m, long nx, long np, const double *const *Mt,
+             const double *const *Et, double *const *x, const double *restrict d,
+             const double *restrict noise, double bound, double *restrict sums,
+             long *restrict k_stop, int *restrict stopped, long lanes) {
     long s;
-    if (nx < 1 || np < nx || np % 4 || np > NMAX || m < 1 || m > 2) return 2;
+    if (nx < 1 || np < nx + 2 || np % 4 || np > NMAX || m < 1 || m > 2) return 2;
     for (s = 0; s < m; s++) {
         stopped[s] = 0;
         k_stop[s] = n;
@@ -220,10 +202,10 @@ int dss_loss(long n, long m, long nx, long np, const double *const *At,
     }
 #ifdef HAVE_V4
     if (lanes != 2 && __builtin_cpu_supports("avx")) {
-        run_v4(n, m, nx, np, At, Bt, Ct, Dt, x, d, noise, bound, sums, k_stop, stopped);
+        run_v4(n, m, nx, np, Mt, Et, x, d, noise, bound, sums, k_stop, stopped);
         return 0;
     }
 #endif
-    run_v2(n, m, nx, np, At, Bt, Ct, Dt, x, d, noise, bound, sums, k_stop, stopped);
+    run_v2(n, m, nx, np, Mt, Et, x, d, noise, bound, sums, k_stop, stopped);
     return 0;
 }
