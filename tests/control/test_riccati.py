@@ -35,3 +35,20 @@ def test_no_stable_subspace_gives_no_start():
     zero = np.zeros((1, 1))
     care = scaled_care(zero, zero, zero, np.eye(1))
     assert hamiltonian_schur_solution(care) is None
+
+
+def test_unrefined_solution_passes_the_same_test_and_is_the_closed_form():
+    """max_refine=0: the Schur solution as it is, accepted by the same backward-error test
+    (the closed form to the accuracy of a backward-stable solve, O(n u) times ~10)."""
+    sol = solve_care_scaled(A, B, np.eye(2), np.eye(1), max_refine=0)
+    assert sol.residual < BACKWARD_TOL
+    np.testing.assert_allclose(sol.P, P_EXACT, rtol=1e-12)
+    np.testing.assert_allclose(sol.K, [[-1.0, -np.sqrt(3.0)]], rtol=1e-12)
+
+
+def test_hamiltonian_is_the_block_matrix():
+    from vco_cosim.control.riccati import _hamiltonian
+
+    rng = np.random.default_rng(3)
+    a, g, q = (rng.standard_normal((3, 3)) for _ in range(3))
+    np.testing.assert_array_equal(_hamiltonian(a, g, q), np.block([[a, -g], [-q, -a.T]]))

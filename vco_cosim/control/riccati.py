@@ -105,7 +105,7 @@ def scaled_care(A: Array, B: Array, Q: Array, R: Array) -> ScaledCare:
     """Time, input and state scaling of the CARE (module docstring, step 1)."""
     s_u = pow2(1.0 / np.sqrt(np.abs(np.diag(R))))
     b_u, r_u = B * s_u[None, :], s_u[:, None] * R * s_u[None, :]
-    ham = np.block([[A, -b_u @ np.linalg.solve(r_u, b_u.T)], [-Q, -A.T]])
+    ham = _hamiltonian(A, b_u @ np.linalg.solve(r_u, b_u.T), Q)
     _, (scale, _) = sla.matrix_balance(ham, permute=False, separate=True)
     rho = float(np.max(np.abs(np.linalg.eigvals(ham / scale[:, None] * scale[None, :]))))
     omega = float(pow2(rho)) if rho > 0 else 1.0
@@ -160,7 +160,7 @@ def hamiltonian_schur_solution(care: ScaledCare) -> Array | None:
     Only a starting point: :func:`solve_scaled` refines and accepts it by its backward error."""
     n = care.A.shape[0]
     g = care.B @ np.linalg.solve(care.R, care.B.T)
-    ham = np.block([[care.A, -g], [-care.Q, -care.A.T]])
+    ham = _hamiltonian(care.A, g, care.Q)
     try:
         _, u, n_stable = sla.schur(ham, sort="lhp")
         if n_stable != n:
@@ -169,6 +169,15 @@ def hamiltonian_schur_solution(care: ScaledCare) -> Array | None:
     except (np.linalg.LinAlgError, ValueError):
         return None
     return p_s if np.all(np.isfinite(p_s)) else None
+
+
+def _hamiltonian(a: Array, g: Array, q: Array) -> Array:
+    """H = [[A, -G], [-Q, -A']] (what np.block builds, without its overhead)."""
+    n = a.shape[0]
+    ham = np.empty((2 * n, 2 * n))
+    ham[:n, :n], ham[:n, n:] = a, -g
+    ham[n:, :n], ham[n:, n:] = -q, -a.T
+    return ham
 
 
 def solve_care_scaled(
@@ -192,6 +201,8 @@ def solve_care_scaled(
 
 def refine(care: ScaledCare, p: Array, max_steps: int = 8) -> Array:
     """Newton-Kleinman steps while they lower the backward error (usually one or two)."""
+    if max_steps < 1:
+        return p
     res = backward_error(care.A, care.B, care.Q, care.R, p)
     for _ in range(max_steps):
         p_new = _newton_step(care.A, care.B, care.Q, care.R, p)
