@@ -79,13 +79,14 @@ def sizes(options: dict[str, Any]) -> dict[str, int]:
     return {"trials": int(options.get("trials", 16)), "iterations": 1500, "workers": workers}
 
 
-def rco_loss(settings: Any) -> Any:
+def rco_loss(settings: Any, lean: bool = True) -> Any:
+    """The RCO loss (4.18) of the chapter 4 tunings (``lean``: the lean LQR design)."""
     from vco_cosim.tuning.linear_rig import LinearRig
     from vco_cosim.tuning.rco import RcoLoss, designer_from_config
 
     cfg = rco_config()
     lin = LinearRig.from_config(cfg)
-    designer = designer_from_config(cfg, lin.actuator_nominal, lean=True)
+    designer = designer_from_config(cfg, lin.actuator_nominal, lean=lean)
     return RcoLoss(designer, settings.parametrization(), lin, settings.loss, settings.duration)
 
 
@@ -221,7 +222,7 @@ def j_optimal_weights() -> dict[str, tuple[float, ...]]:
 
     from vco_cosim.tuning.rco import TuningSettings
 
-    loss = rco_loss(TuningSettings(loss="exact", param="log"))
+    loss = rco_loss(TuningSettings(loss="exact", param="log"), lean=False)
     x0 = np.log(np.asarray(MANUAL_WEIGHTS))
     res = minimize(lambda th: loss(th, 0), x0, method="Nelder-Mead",
                    options={"maxiter": 2000, "xatol": 1e-4, "fatol": 1e-7})  # fmt: skip
