@@ -14,7 +14,8 @@ import pytest
 from vco_cosim.cli import main
 from vco_cosim.control.base import load_controller
 from vco_cosim.control.design import design_controller
-from vco_cosim.errors import ConfigError
+from vco_cosim.control.lqr import lqr_gain
+from vco_cosim.errors import ConfigError, DesignError
 from vco_cosim.tuning.gains import Parametrization
 from vco_cosim.tuning.linear_rig import LinearRig
 from vco_cosim.tuning.rco import (
@@ -30,6 +31,7 @@ from vco_cosim.tuning.rco import (
     run_trial,
     select_trial,
     selection_seeds,
+    shared_seed_evaluator,
     tune,
 )
 
@@ -336,3 +338,50 @@ def test_measuring_j_less_often_leaves_the_iterates_and_the_ends(rco_loss):
     pd.testing.assert_frame_equal(every[theta], sparse[theta])
     assert sparse["J"].isna().tolist() == [False, True, True, True, False, True, False]
     np.testing.assert_array_equal(sparse["J"].iloc[[0, 4, 6]], every["J"].iloc[[0, 4, 6]])
+
+
+def test_a_pair_on_one_seed_is_the_losses_one_at_a_time(rco_loss):
+    """RcoLoss.many (the SPSA pair in one kernel call) gives what single calls give, also
+    when one point has no design (R = 0: inf) and in the "fixed" noise mode."""
+    loss = replace(rco_loss, duration=0.05)
+    points = [np.ones(5), np.array([1.2, 0.9, 1.1, 1.0, 0.8]), np.array([1, 1, 1, 1, 0.0])]
+    for pair in (points[:2], points[1:], points[::-1][:2]):
+        assert loss.many(pair, 7) == [loss(p, 7) for p in pair]
+    assert math.isinf(loss.many(points[1:], 7)[1])
+    fixed = FixedSeed(loss, 5)
+    assert fixed.many(points[:2], 1) == [loss(p, 5) for p in points[:2]]
+    assert shared_seed_evaluator(loss, points[:2], (3, 3)) == [loss(p, 3) for p in points[:2]]
+    assert shared_seed_evaluator(loss, points[:2], (3, 4)) == [loss(points[0], 3),
+                                                               loss(points[1], 4)]  # fmt: skip
+
+
+#: K from the Schur solution unrefined vs refined: both pass the backward-error test
+#: (eta < 1e-12, control/riccati.py), so each is exact for data within 1e-12 relative; a
+#: normwise condition number of the LQR problem up to 1e6 keeps the matrices within this
+#: of each other, relative to each matrix's largest entry (measured: ~5e-11)
+LEAN_RTOL = 1e-6
+
+
+@pytest.mark.parametrize("psi", [np.ones(5), np.array([3.0, 4.0, 13.8, 4.1, 2e-3])])
+def test_the_lean_loop_is_the_controller_up_to_rounding(rco_loss, psi):
+    lean = replace(rco_loss.designer, lean=True)
+    fast, ref = lean.loop(psi), rco_loss.designer.controller(psi)
+    for name in "ABCD":
+        a, b = getattr(fast, name), getattr(ref, name)
+        assert np.max(np.abs(a - b)) <= LEAN_RTOL * np.max(np.abs(b)), name
+    loss = replace(rco_loss, designer=lean, duration=0.05)
+    assert loss(psi, 3) == pytest.approx(replace(rco_loss, duration=0.05)(psi, 3), rel=LEAN_RTOL)
+
+
+def test_the_lean_gain_is_refined_when_not_accepted_as_it_is(rco_loss, monkeypatch):
+    """A Schur solution off by 1e-8 fails the backward-error test unrefined: the lean gain
+    is then the refined one (the same test, the same guarantee)."""
+    from vco_cosim.control import riccati
+
+    real = riccati.hamiltonian_schur_solution
+    monkeypatch.setattr(riccati, "hamiltonian_schur_solution", lambda c: real(c) * (1 + 1e-8))
+    with pytest.raises(DesignError, match="backward error"):
+        lqr_gain(rco_loss.designer._plant, np.ones(4), 1.0, max_refine=0)
+    psi = np.array([1.2, 0.9, 1.1, 1.0, 0.7])
+    np.testing.assert_array_equal(rco_loss.designer.gain(psi, refine=False),
+                                  rco_loss.designer.gain(psi))  # fmt: skip

@@ -105,7 +105,7 @@ def scaled_care(A: Array, B: Array, Q: Array, R: Array) -> ScaledCare:
     """Time, input and state scaling of the CARE (module docstring, step 1)."""
     s_u = pow2(1.0 / np.sqrt(np.abs(np.diag(R))))
     b_u, r_u = B * s_u[None, :], s_u[:, None] * R * s_u[None, :]
-    ham = np.block([[A, -b_u @ np.linalg.solve(r_u, b_u.T)], [-Q, -A.T]])
+    ham = _hamiltonian(A, b_u @ np.linalg.solve(r_u, b_u.T), Q)
     _, (scale, _) = sla.matrix_balance(ham, permute=False, separate=True)
     rho = float(np.max(np.abs(np.linalg.eigvals(ham / scale[:, None] * scale[None, :]))))
     omega = float(pow2(rho)) if rho > 0 else 1.0
@@ -124,8 +124,11 @@ def scaled_care(A: Array, B: Array, Q: Array, R: Array) -> ScaledCare:
     return care.rescaled(np.asarray(scale[: A.shape[0]], dtype=float))
 
 
-def solve_scaled(care: ScaledCare, what: str) -> tuple[ScaledCare, Array, float]:
-    """Steps 2-3 of the module docstring: (final coordinates, P~ there, backward error)."""
+def solve_scaled(
+    care: ScaledCare, what: str, max_refine: int = 8
+) -> tuple[ScaledCare, Array, float]:
+    """Steps 2-3 of the module docstring: (final coordinates, P~ there, backward error);
+    at most ``max_refine`` Newton-Kleinman steps in step 3 (0: the Schur solution as is)."""
     p_s = _initial_solution(care, what)
     d = np.diag(p_s)
     if not np.all(np.isfinite(d)):
@@ -133,7 +136,7 @@ def solve_scaled(care: ScaledCare, what: str) -> tuple[ScaledCare, Array, float]
     floor = np.max(np.abs(d)) * 1e-30 + 1e-300
     factor = pow2(1.0 / np.sqrt(np.maximum(np.abs(d), floor)))
     care = care.rescaled(factor)
-    p_s = refine(care, factor[:, None] * p_s * factor[None, :])
+    p_s = refine(care, factor[:, None] * p_s * factor[None, :], max_refine)
     return care, p_s, backward_error(care.A, care.B, care.Q, care.R, p_s)
 
 
@@ -157,7 +160,7 @@ def hamiltonian_schur_solution(care: ScaledCare) -> Array | None:
     Only a starting point: :func:`solve_scaled` refines and accepts it by its backward error."""
     n = care.A.shape[0]
     g = care.B @ np.linalg.solve(care.R, care.B.T)
-    ham = np.block([[care.A, -g], [-care.Q, -care.A.T]])
+    ham = _hamiltonian(care.A, g, care.Q)
     try:
         _, u, n_stable = sla.schur(ham, sort="lhp")
         if n_stable != n:
@@ -168,12 +171,25 @@ def hamiltonian_schur_solution(care: ScaledCare) -> Array | None:
     return p_s if np.all(np.isfinite(p_s)) else None
 
 
+def _hamiltonian(a: Array, g: Array, q: Array) -> Array:
+    """H = [[A, -G], [-Q, -A']] (what np.block builds, without its overhead)."""
+    n = a.shape[0]
+    ham = np.empty((2 * n, 2 * n))
+    ham[:n, :n], ham[:n, n:] = a, -g
+    ham[n:, :n], ham[n:, n:] = -q, -a.T
+    return ham
+
+
 def solve_care_scaled(
-    A: Array, B: Array, Q: Array, R: Array, what: str = "Riccati equation"
+    A: Array, B: Array, Q: Array, R: Array, what: str = "Riccati equation", max_refine: int = 8
 ) -> CareSolution:
     """Solve the CARE in well-conditioned coordinates, accept it by its backward error there,
-    map it back and certify the closed-loop eigenvalues (stable beyond rounding)."""
-    care, p_s, eta = solve_scaled(scaled_care(A, B, Q, R), what)
+    map it back and certify the closed-loop eigenvalues (stable beyond rounding).
+
+    ``max_refine``: Newton-Kleinman steps at most after the Schur solution (0: none, the
+    acceptance test and the certificate unchanged; for callers that need P to within
+    :data:`BACKWARD_TOL`, not to the last bit, and retry with refinement on a DesignError)."""
+    care, p_s, eta = solve_scaled(scaled_care(A, B, Q, R), what, max_refine)
     if not eta < BACKWARD_TOL:
         raise DesignError(f"{what}: backward error {eta:.3g} exceeds {BACKWARD_TOL:g}")
     p = care.solution_to_original(p_s)
@@ -185,6 +201,8 @@ def solve_care_scaled(
 
 def refine(care: ScaledCare, p: Array, max_steps: int = 8) -> Array:
     """Newton-Kleinman steps while they lower the backward error (usually one or two)."""
+    if max_steps < 1:
+        return p
     res = backward_error(care.A, care.B, care.Q, care.R, p)
     for _ in range(max_steps):
         p_new = _newton_step(care.A, care.B, care.Q, care.R, p)

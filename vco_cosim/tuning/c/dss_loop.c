@@ -73,3 +73,139 @@ int dss_loop(long n, long nx, long ny, const double *restrict At, const double *
         return run_loop(n, 10, 3, At, B, Ct, D, x, d, noise, y, bound, row, k_stop);
     return run_loop(n, nx, ny, At, B, Ct, D, x, d, noise, y, bound, row, k_stop);
 }
+
+/*
+ * dss_loss - the loss sums of (4.18) for m = 1 or 2 closed loops driven by the SAME
+ * d and noise (the SPSA pair theta +- c Delta under common random numbers), interleaved
+ * in one loop. Each system's arithmetic is that of dss_loop (per state and output row the
+ * same products added in the same order, IEEE double, no contraction), only done several
+ * rows at a time (GCC vector extensions, element-wise: 2 lanes (SSE2, NEON), or 4 (AVX,
+ * chosen at run time where the CPU has it; no FMA), so the same numbers.
+ *
+ * The state update and the outputs are one product: the rows of M are those of A, then
+ * the acceleration_true row of C, then the control row (the measured acceleration is
+ * acceleration_true + n_k: the caller checks that C and D say so exactly, so adding n_k
+ * here is what dss_loop's D row adds), the columns of E are those of [B; D] for d_k,
+ * d_{k+1}, n_k. Layout (rows zero-padded to np, a multiple of 4, >= nx + 2):
+ * Mt[j*np + i] = M[i][j] (nx columns), Et[c*np + i] = E[i][c]; x holds np doubles.
+ * A system stops (stopped[s] = 1, k_stop[s] = k) at the first k where
+ * |acceleration_true_k| > bound or an output is not finite; sums[2 s] = sum_k acc_k^2
+ * and sums[2 s + 1] = sum_k u_k^2 over the steps before (added in k order). Return 2
+ * (nothing computed) if the sizes are out of range.
+ */
+typedef double v2d __attribute__((vector_size(16)));
+typedef double v4d __attribute__((vector_size(32)));
+
+#define LOSS_STEP(NAME, VT, W, ATTR)                                                        \
+    static inline ATTR int NAME(const long nx, const long np, const double *restrict Mt,    \
+                                const double *restrict Et, double *restrict x, double e0,   \
+                                double e1, double e2, int noisy, double bound,              \
+                                double *restrict sums) {                                    \
+        VT z[NMAX / W], t;                                                                  \
+        double a, acc, u;                                                                   \
+        long j, v;                                                                          \
+        _Pragma("GCC unroll 16") for (v = 0; v < np / W; v++) z[v] = (VT){0.0};            \
+        _Pragma("GCC unroll 16") for (j = 0; j < nx; j++) {                                 \
+            const double xj = x[j], *mj = Mt + j * np;                                      \
+            _Pragma("GCC unroll 16") for (v = 0; v < np / W; v++) {                         \
+                memcpy(&t, mj + v * W, sizeof t);                                           \
+                z[v] += t * xj;                                                             \
+            }                                                                               \
+        }                                                                                   \
+        _Pragma("GCC unroll 16") for (v = 0; v < np / W; v++) {                             \
+            memcpy(&t, Et + v * W, sizeof t);                                               \
+            z[v] += t * e0;                                                                 \
+            memcpy(&t, Et + np + v * W, sizeof t);                                          \
+            z[v] += t * e1;                                                                 \
+            if (noisy) {                                                                    \
+                memcpy(&t, Et + 2 * np + v * W, sizeof t);                                  \
+                z[v] += t * e2;                                                             \
+            }                                                                               \
+            memcpy(x + v * W, z + v, sizeof t);                                             \
+        }                                                                                   \
+        a = x[nx];                                                                          \
+        u = x[nx + 1];                                                                      \
+        acc = noisy ? a + e2 : a;                                                           \
+        if (!isfinite(a) || !isfinite(acc) || !isfinite(u) || fabs(a) > bound) return 1;   \
+        sums[0] += acc * acc;                                                               \
+        sums[1] += u * u;                                                                   \
+        return 0;                                                                           \
+    }
+
+/* The loop over k for m systems, each step of each system by STEP. */
+#define LOSS_LOOP(NAME, STEP, ATTR)                                                         \
+    static inline ATTR void NAME(long n, const long m, const long nx, const long np,        \
+                                 const double *const *Mt, const double *const *Et,          \
+                                 double *const *x, const double *restrict d,                \
+                                 const double *restrict noise, double bound,                \
+                                 double *restrict sums, long *restrict k_stop,              \
+                                 int *restrict stopped) {                                   \
+        long k, s;                                                                          \
+        int alive = (int)m;                                                                 \
+        for (k = 0; k < n && alive > 0; k++) {                                              \
+            const double e0 = d[k], e1 = d[k + 1], e2 = noise ? noise[k] : 0.0;             \
+            for (s = 0; s < m; s++) {                                                       \
+                if (stopped[s]) continue;                                                   \
+                if (STEP(nx, np, Mt[s], Et[s], x[s], e0, e1, e2, noise != 0, bound,         \
+                         sums + 2 * s)) {                                                   \
+                    stopped[s] = 1;                                                         \
+                    k_stop[s] = k;                                                          \
+                    alive--;                                                                \
+                }                                                                           \
+            }                                                                               \
+        }                                                                                   \
+    }
+
+#define INLINE __attribute__((always_inline))
+LOSS_STEP(step_v2, v2d, 2, INLINE)
+LOSS_LOOP(loop_v2, step_v2, INLINE)
+
+/* The RCO pair (10 states + 2 outputs = 12 rows) and any other size. */
+static void run_v2(long n, long m, long nx, long np, const double *const *Mt,
+                   const double *const *Et, double *const *x, const double *d,
+                   const double *noise, double bound, double *sums, long *k_stop,
+                   int *stopped) {
+    if (nx == 10 && np == 12 && m == 2)
+        loop_v2(n, 2, 10, 12, Mt, Et, x, d, noise, bound, sums, k_stop, stopped);
+    else
+        loop_v2(n, m, nx, np, Mt, Et, x, d, noise, bound, sums, k_stop, stopped);
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define HAVE_V4 1
+#define AVX __attribute__((target("avx"), always_inline))
+LOSS_STEP(step_v4, v4d, 4, AVX)
+LOSS_LOOP(loop_v4, step_v4, AVX)
+
+__attribute__((target("avx"))) static void
+run_v4(long n, long m, long nx, long np, const double *const *Mt, const double *const *Et,
+       double *const *x, const double *d, const double *noise, double bound, double *sums,
+       long *k_stop, int *stopped) {
+    if (nx == 10 && np == 12 && m == 2)
+        loop_v4(n, 2, 10, 12, Mt, Et, x, d, noise, bound, sums, k_stop, stopped);
+    else
+        loop_v4(n, m, nx, np, Mt, Et, x, d, noise, bound, sums, k_stop, stopped);
+}
+#endif
+
+/* lanes: 0 the widest the CPU has, 2 or 4 to choose (4 falls back to 2 without AVX). */
+int dss_loss(long n, long m, long nx, long np, const double *const *Mt,
+             const double *const *Et, double *const *x, const double *restrict d,
+             const double *restrict noise, double bound, double *restrict sums,
+             long *restrict k_stop, int *restrict stopped, long lanes) {
+    long s;
+    if (nx < 1 || np < nx + 2 || np % 4 || np > NMAX || m < 1 || m > 2) return 2;
+    for (s = 0; s < m; s++) {
+        stopped[s] = 0;
+        k_stop[s] = n;
+        sums[2 * s] = sums[2 * s + 1] = 0.0;
+    }
+#ifdef HAVE_V4
+    if (lanes != 2 && __builtin_cpu_supports("avx")) {
+        run_v4(n, m, nx, np, Mt, Et, x, d, noise, bound, sums, k_stop, stopped);
+        return 0;
+    }
+#endif
+    run_v2(n, m, nx, np, Mt, Et, x, d, noise, bound, sums, k_stop, stopped);
+    return 0;
+}
