@@ -19,11 +19,17 @@ space of DIR's file system is refused up front.
 The plots of a long run show the min/max envelope of each signal per pixel column. A run
 that diverges (or whose L grows without end) keeps its record, says ``"stable": false``
 and exits with status 3.
+
+Start-up: this process loads only what it needs to check the configuration and DIR; the
+worker loads the simulation (its modules are not needed here: the run comes back as a
+:class:`~vco_cosim.cosim.record.RecordedRun`) while this process loads matplotlib, and
+the two plots render in two processes at once.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import shutil
 import sys
@@ -37,8 +43,7 @@ from vco_cosim.commands._common import (
     overwrite_allowed,
 )
 from vco_cosim.cosim.isolation import call_isolated, isolation_options
-from vco_cosim.cosim.record import FORMATS, estimated_bytes
-from vco_cosim.cosim.runner import RecordedRun, record_run
+from vco_cosim.cosim.record import FORMATS, RecordedRun, estimated_bytes
 from vco_cosim.errors import ConfigError
 from vco_cosim.jsonutil import json_safe
 from vco_cosim.outputs import output_folder, resolve_target
@@ -53,6 +58,20 @@ HELP = "run one rig configuration (TOML) and write time series, summary and plot
 EXIT_UNSTABLE = 3
 #: records from this size on are announced before the run starts
 ANNOUNCE_BYTES = 10**9
+#: the run plots: file name, (record column, legend label) per line, y label
+RUN_PLOTS = (
+    (
+        "acceleration.png",
+        (("acceleration", "measured"), ("acceleration_true", "true")),
+        "acceleration [m/s²]",
+    ),
+    (
+        "control.png",
+        (("control", "coil command u"), ("force", "actuator force on host")),
+        "force [N]",
+    ),
+)
+RUN_PLOT_SIZE, RUN_PLOT_DPI = (8, 3.5), 110
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -128,37 +147,44 @@ def summary_document(run: RecordedRun, config_path: Path, raw: dict) -> dict:
 
 
 def write_plots(run: RecordedRun, folder: Path) -> None:
-    """acceleration.png and control.png (versus time), from the record's min/max envelope."""
+    """acceleration.png and control.png (versus time), from the record's min/max envelope,
+    rendered at once in two processes (:func:`~vco_cosim.report.plots.in_two_processes`)."""
+    from vco_cosim.report.plots import in_two_processes
+
+    in_two_processes(
+        [
+            functools.partial(write_run_plot, run, folder / name, lines, ylabel)
+            for name, lines, ylabel in RUN_PLOTS
+        ]
+    )
+
+
+def write_run_plot(
+    run: RecordedRun, path: Path, lines: tuple[tuple[str, str], ...], ylabel: str
+) -> Path:
+    """One run plot: the envelope of each (column, label) of ``lines`` against time.
+
+    The record's envelope bins are merged to one per pixel column of the figure
+    (:func:`~vco_cosim.report.plots.merge_bins`): still the min and max of the samples in
+    each column, so the picture does not change, at less than half the drawing time.
+    """
     from matplotlib.figure import Figure
 
     from vco_cosim.report.plots import plot_envelope, save_png
 
     env = run.envelope
-    specs = (
-        (
-            "acceleration.png",
-            [("acceleration", "measured"), ("acceleration_true", "true")],
-            "acceleration [m/s²]",
-        ),
-        (
-            "control.png",
-            [("control", "coil command u"), ("force", "actuator force on host")],
-            "force [N]",
-        ),
-    )
-    for name, columns, ylabel in specs:
-        fig = Figure(figsize=(8, 3.5), layout="constrained")
-        ax = fig.subplots()
-        for column, label in columns:
-            plot_envelope(
-                ax, env["time"], env[f"{column}_min"], env[f"{column}_max"], lw=0.6, label=label
-            )
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel(ylabel)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right")
-        ax.set_title(("stable" if run.stable else "UNSTABLE") + f" - {run.message}", fontsize=8)
-        save_png(fig, folder / name, dpi=110)
+    fig = Figure(figsize=RUN_PLOT_SIZE, layout="constrained")
+    ax = fig.subplots()
+    columns = int(RUN_PLOT_SIZE[0] * RUN_PLOT_DPI)  # the figure's; the axes span fewer
+    for column, label in lines:
+        lo, hi = env[f"{column}_min"], env[f"{column}_max"]
+        plot_envelope(ax, env["time"], lo, hi, columns=columns, lw=0.6, label=label)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper right")
+    ax.set_title(("stable" if run.stable else "UNSTABLE") + f" - {run.message}", fontsize=8)
+    return save_png(fig, path, dpi=RUN_PLOT_DPI)
 
 
 def write_theta_plot(history: pd.DataFrame, path: Path) -> Path:
@@ -179,6 +205,21 @@ def write_theta_plot(history: pd.DataFrame, path: Path) -> Path:
     return save_png(fig, path)
 
 
+def record_run(
+    cfg: RigConfig, controller: Any | None, folder: Path, fmt: str = "csv", progress: bool = False
+) -> RecordedRun:
+    """:func:`vco_cosim.cosim.runner.record_run`, imported where it runs (in the worker:
+    this process never loads the simulation)."""
+    from vco_cosim.cosim.runner import record_run as run_into_folder
+
+    return run_into_folder(cfg, controller, folder, fmt, progress)
+
+
+def load_plotting() -> None:
+    """Import what :func:`write_plots` needs (done while the worker runs)."""
+    import vco_cosim.report.plots  # noqa: F401 - matplotlib's Figure and Agg canvas
+
+
 def write_results(
     config_path: Path,
     cfg: RigConfig,
@@ -191,7 +232,14 @@ def write_results(
     """Run into ``folder`` (the temporary of :func:`output_folder`): the record streams there
     from the isolated worker during the simulation, the summary and plots follow."""
     recorded = call_isolated(
-        record_run, cfg, controller, folder, fmt, progress, **isolation_options(cfg)
+        record_run,
+        cfg,
+        controller,
+        folder,
+        fmt,
+        progress,
+        meanwhile=load_plotting if plots else None,
+        **isolation_options(cfg),
     )
     doc = summary_document(recorded, config_path, cfg.to_dict())
     (folder / "summary.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")

@@ -14,6 +14,8 @@ per FMU, here it is per command or per run):
   worker is killed, then the parent ends by the same signal.
 
 Warnings the worker would show are shown by the parent when the worker has finished.
+Meanwhile the parent may do work of its own in a thread (``meanwhile``: e.g. the imports
+it needs next), started once the worker is forked and joined before the result returns.
 Every FMU extraction of the worker goes under one temporary folder (:func:`temp_root`)
 that the parent creates and removes once the worker has ended, however it ended. The
 worker runs in its own process group (killed as a whole, with any processes it started)
@@ -74,6 +76,7 @@ def call_isolated(
     *args: Any,
     fmu_timeout: float | None = None,
     isolate: bool = True,
+    meanwhile: Callable[[], object] | None = None,
     **kwargs: Any,
 ) -> T:
     """``fn(*args, **kwargs)`` run in a supervised worker process (see the module doc).
@@ -81,13 +84,17 @@ def call_isolated(
     The result must be picklable (large numpy arrays travel out of band, without copies);
     an exception of the worker is raised here (VcoCosimError as it is, others with the
     worker's traceback as a note). ``fmu_timeout``: seconds an FMI call may take.
+    ``meanwhile()`` runs in a thread of this process while the worker works (after the
+    fork, so the worker never inherits the thread), and is joined before this returns or
+    raises; what it raises is dropped (the caller meets it again when it does that work
+    itself). Without a worker it is not called: there is nothing to overlap.
     """
     if not isolate or _in_worker or not hasattr(os, "fork"):
         return fn(*args, **kwargs)
     with _sigterm_raises():
         root = tempfile.mkdtemp(prefix="vco-cosim-run-")
         try:
-            return _Worker(root, fmu_timeout).run(fn, args, kwargs)
+            return _Worker(root, fmu_timeout).run(fn, args, kwargs, meanwhile)
         finally:
             with _signals_deferred():  # a second Ctrl-C does not stop the clean-up
                 shutil.rmtree(root, ignore_errors=True)
@@ -138,13 +145,21 @@ class _Worker:
         self.pid = 0
         self.reaped = False
 
-    def run(self, fn: Callable[..., T], args: tuple, kwargs: dict) -> T:
+    def run(
+        self,
+        fn: Callable[..., T],
+        args: tuple,
+        kwargs: dict,
+        meanwhile: Callable[[], object] | None = None,
+    ) -> T:
         r, w = os.pipe()
         open_fds = {r, w}  # an interrupt may come anywhere: never close one twice
+        helper = None
         try:
             self._start(r, w, fn, args, kwargs)
             open_fds.discard(w)
             os.close(w)
+            helper = _in_thread(meanwhile)
             payload = self._collect(r)
         finally:
             with _signals_deferred():
@@ -152,6 +167,8 @@ class _Worker:
                     os.close(fd)
                 if self.pid and not self.reaped:
                     self._kill_and_reap()
+            if helper is not None:  # the worker is gone first; then the thread's own work
+                helper.join()
         return _unpack(payload)
 
     def _start(self, r: int, w: int, fn: Callable, args: tuple, kwargs: dict) -> None:
@@ -227,6 +244,20 @@ class _Worker:
         where = self.crumb.where()
         text = f"ended the process (exit status {code})"
         raise FmuCrashError(_crash_text(where, text, f"exited (status {code})"))
+
+
+def _in_thread(work: Callable[[], object] | None) -> threading.Thread | None:
+    """``work()`` started in a daemon thread, its exceptions dropped (None: no thread)."""
+    if work is None:
+        return None
+
+    def quietly() -> None:
+        with contextlib.suppress(Exception):
+            work()
+
+    thread = threading.Thread(target=quietly, name="vco-cosim-meanwhile", daemon=True)
+    thread.start()
+    return thread
 
 
 class _PidFd:

@@ -27,10 +27,9 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from vco_cosim.cosim import fastpath
 from vco_cosim.cosim.record import (
@@ -52,6 +51,9 @@ from vco_cosim.cosim.signals import (
 )
 from vco_cosim.errors import ConfigError, SimulationError
 from vco_cosim.metrics import performance_index
+
+if TYPE_CHECKING:  # only MemorySink.frame makes a DataFrame: a run into a file needs no pandas
+    import pandas as pd
 
 __all__ = ["COLUMNS", "NullController", "SimulationResult", "performance_index", "simulate"]
 

@@ -10,7 +10,11 @@ memory:
   included, :meth:`abort` closes and removes the partial file;
 - :class:`RecordStats` accumulates the summary figures (RMS values, index L (3.57) per
   interval), the per-interval energy of every signal (the stability evidence of
-  :func:`sustained_growth`) and a min/max envelope for the plots.
+  :func:`sustained_growth`) and a min/max envelope for the plots;
+- :class:`RecordedRun` is what a run into a file hands back for its summary and plots.
+
+pandas is imported only where a DataFrame is made (:meth:`MemorySink.frame`, Parquet): a
+`vco-cosim run` to CSV never loads it.
 """
 
 from __future__ import annotations
@@ -18,14 +22,16 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any, Protocol
+from typing import IO, TYPE_CHECKING, Any, Protocol
 
 import numpy as np
-import pandas as pd
 
 from vco_cosim.cosim.signals import RECORD_SIGNALS
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 COLUMNS = ("time", *RECORD_SIGNALS)
 #: rows per Parquet row group (~8 MB of float64)
@@ -69,6 +75,8 @@ class MemorySink:
 
     def frame(self) -> pd.DataFrame:
         """The rows received, as a DataFrame with the record's columns in order."""
+        import pandas as pd
+
         return pd.DataFrame({k: v[: self.rows] for k, v in self.columns.items()}, columns=COLUMNS)
 
 
@@ -79,7 +87,7 @@ class _BufferedFileSink:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self._parts: list[pd.DataFrame] = []
+        self._parts: list[dict[str, np.ndarray]] = []
         self._buffered = 0
         self.rows = 0
         self.closed = False
@@ -89,8 +97,7 @@ class _BufferedFileSink:
             if k0 != self.rows:
                 raise ValueError(f"{self.path.name}: rows {k0}..{k1} do not follow {self.rows}")
             # a copy: the master reuses its chunk buffers
-            block = {c: np.array(arrays[c], dtype=float) for c in COLUMNS}
-            self._parts.append(pd.DataFrame(block, columns=COLUMNS))
+            self._parts.append({c: np.array(arrays[c], dtype=float) for c in COLUMNS})
             self._buffered += k1 - k0
             self.rows = k1
             if self._buffered >= self.write_rows:
@@ -122,12 +129,13 @@ class _BufferedFileSink:
     def _flush(self, final: bool = False) -> None:
         if not self._parts and not (final and self.rows == 0):
             return
-        parts = self._parts or [pd.DataFrame(columns=list(COLUMNS), dtype=float)]
-        block = parts[0] if len(parts) == 1 else pd.concat(parts, ignore_index=True)
-        self._parts, self._buffered = [], 0
-        self._write(block)
+        parts, self._parts, self._buffered = self._parts, [], 0
+        self._write(
+            {c: np.concatenate([p[c] for p in parts]) if parts else np.empty(0) for c in COLUMNS}
+        )
 
-    def _write(self, block: pd.DataFrame) -> None:
+    def _write(self, block: dict[str, np.ndarray]) -> None:
+        """Write ``block`` (float64 arrays of equal length, one per column, in order)."""
         raise NotImplementedError
 
     def _finish(self) -> None:
@@ -158,7 +166,7 @@ class CsvSink(_BufferedFileSink):
         self._file: IO[str] | None = open(self.path, "w", newline="", encoding="utf-8")  # noqa: SIM115
         self._file.write(",".join(COLUMNS) + "\n")
 
-    def _write(self, block: pd.DataFrame) -> None:
+    def _write(self, block: dict[str, np.ndarray]) -> None:
         assert self._file is not None
         self._file.write(csv_text(block))
 
@@ -168,9 +176,10 @@ class CsvSink(_BufferedFileSink):
             file.close()
 
 
-def csv_text(block: pd.DataFrame) -> str:
-    """Rows of ``block`` as CSV lines (no header): repr of each float, NaN empty."""
-    columns = [block[c].to_numpy(dtype=float).tolist() for c in block.columns]
+def csv_text(block: Mapping[str, Any]) -> str:
+    """Rows of ``block`` (column name -> values: a dict of arrays or a DataFrame) as CSV
+    lines (no header): repr of each float, NaN empty."""
+    columns = [np.asarray(block[c], dtype=float).tolist() for c in block]
     if not columns or not columns[0]:
         return ""
     text = "\n".join(",".join(map(repr, row)) for row in zip(*columns, strict=True)) + "\n"
@@ -198,8 +207,11 @@ class ParquetSink(_BufferedFileSink):
             use_byte_stream_split=True,
         )
 
-    def _write(self, block: pd.DataFrame) -> None:
-        table = self._pa.Table.from_pandas(block, schema=self._schema, preserve_index=False)
+    def _write(self, block: dict[str, np.ndarray]) -> None:
+        import pandas as pd  # from_pandas: the schema's pandas metadata, as pandas reads it
+
+        frame = pd.DataFrame(block, columns=COLUMNS)
+        table = self._pa.Table.from_pandas(frame, schema=self._schema, preserve_index=False)
         self._writer.write_table(table)
 
     def _finish(self) -> None:
@@ -354,6 +366,23 @@ class RecordStats:
     def envelope(self) -> dict[str, np.ndarray]:
         """Min/max envelope of the plotted signals (see :class:`_Envelope`)."""
         return self._envelope.result(self.step, self.rows)
+
+
+@dataclass
+class RecordedRun:
+    """A run whose record went to a file: what is needed to write its summary and plots.
+
+    Plain data (picklable), so a worker process can return it; defined here, with no
+    pandas at import, so the parent of that worker need not load what the run loaded.
+    """
+
+    summary: dict[str, Any]
+    stable: bool
+    message: str
+    #: min/max envelope of the plotted signals (``time``, ``<signal>_min``, ``_max``)
+    envelope: dict[str, np.ndarray]
+    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+    files: list[str] = field(default_factory=list)
 
 
 # --- stability evidence --------------------------------------------------------------------

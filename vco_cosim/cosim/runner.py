@@ -1,19 +1,19 @@
 """Run a configuration end to end: build the rig, design the controller, simulate; with
-:func:`record_run`, stream the record into a folder as it is computed."""
+:func:`record_run`, stream the record into a folder as it is computed (no pandas on that
+path: :class:`~vco_cosim.cosim.record.RecordedRun` is re-exported here)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from vco_cosim.atomic import write_csv
 from vco_cosim.cosim.config import RigConfig
 from vco_cosim.cosim.master import NullController, SimulationResult, simulate
-from vco_cosim.cosim.record import RecordSink, file_sink
+from vco_cosim.cosim.record import RecordedRun, RecordSink, file_sink
 from vco_cosim.cosim.rig import Rig, build_rig
 from vco_cosim.errors import VcoCosimError
 
@@ -98,22 +98,6 @@ def run_config(
     return result
 
 
-@dataclass
-class RecordedRun:
-    """A run whose record went to a file: what is needed to write its summary and plots.
-
-    Plain data (picklable), so a worker process can return it.
-    """
-
-    summary: dict[str, Any]
-    stable: bool
-    message: str
-    #: min/max envelope of the plotted signals (``time``, ``<signal>_min``, ``_max``)
-    envelope: dict[str, np.ndarray]
-    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
-    files: list[str] = field(default_factory=list)
-
-
 def record_run(
     cfg: RigConfig,
     controller: Any | None,
@@ -144,9 +128,10 @@ def record_run(
 def _record_adaptation(result: SimulationResult, controller: Any) -> None:
     """An online-tuned controller's records (θ per SPSA iteration, L̂ per evaluation
     (5.7)) become tables of the result, its final θ a figure of the summary."""
+    pd = sys.modules.get("pandas")  # a controller made its tables with it, if it has any
     for name in ("history", "evaluations"):
         table = getattr(controller, name, None)
-        if isinstance(table, pd.DataFrame):
+        if pd is not None and isinstance(table, pd.DataFrame):
             result.tables[f"adaptation_{name}"] = table
     theta = getattr(controller, "theta", None)
     if theta is not None and result.tables:

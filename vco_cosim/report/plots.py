@@ -2,17 +2,21 @@
 
 Figures are built with matplotlib's object API on the Agg canvas (no pyplot state, no
 display) and written atomically (temporary file + rename) so a failed run leaves no
-half-written PNG.
+half-written PNG. :func:`in_two_processes` renders independent figures on two cores.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import contextlib
+import os
+import signal
+import sys
+import threading
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -20,7 +24,18 @@ from matplotlib.figure import Figure
 from vco_cosim.atomic import atomic_path
 from vco_cosim.metrics import index_times
 
-__all__ = ["minmax_envelope", "plot_envelope", "plot_frf", "plot_index", "plot_timeseries"]
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = [
+    "in_two_processes",
+    "merge_bins",
+    "minmax_envelope",
+    "plot_envelope",
+    "plot_frf",
+    "plot_index",
+    "plot_timeseries",
+]
 
 #: time series longer than this many samples are drawn as a min/max envelope
 ENVELOPE_COLUMNS = 2000
@@ -61,9 +76,32 @@ def minmax_envelope(
     return 0.5 * (t[starts] + t[ends]), lo, hi
 
 
-def plot_envelope(ax: Axes, t: Any, lo: Any, hi: Any, **style: Any) -> None:
+def merge_bins(t: Any, lo: Any, hi: Any, columns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A min/max envelope (bin centres ``t``, ``lo``, ``hi``) merged into ``columns`` runs of
+    neighbouring bins: each run's min of ``lo``, max of ``hi``, centre between its first and
+    last bin (NaN ignored). One with no more than ``columns`` bins comes back as it is."""
+    t, lo, hi = (np.asarray(a, float) for a in (t, lo, hi))
+    if t.size <= columns:
+        return t, lo, hi
+    starts = -(-np.arange(columns) * t.size // columns)  # ceil(b n / columns)
+    ends = np.append(starts[1:], t.size) - 1
+    with np.errstate(invalid="ignore"):
+        merged_lo, merged_hi = np.fmin.reduceat(lo, starts), np.fmax.reduceat(hi, starts)
+    return 0.5 * (t[starts] + t[ends]), merged_lo, merged_hi
+
+
+def plot_envelope(
+    ax: Axes, t: Any, lo: Any, hi: Any, columns: int | None = None, **style: Any
+) -> None:
     """Draw a min/max envelope as one line through (t_b, min_b), (t_b, max_b) per column:
-    at a column per pixel this is what drawing every sample would show."""
+    at a column per pixel this is what drawing every sample would show.
+
+    ``columns``: merge the bins first down to this many (:func:`merge_bins`), e.g. the pixel
+    columns of the axes: a finer envelope looks no different there, but Agg's time grows
+    with the length of the zigzag line it strokes.
+    """
+    if columns is not None:
+        t, lo, hi = merge_bins(t, lo, hi, columns)
     t, lo, hi = (np.asarray(a, float) for a in (t, lo, hi))
     if np.array_equal(lo, hi, equal_nan=True):
         ax.plot(t, lo, **style)
@@ -113,7 +151,8 @@ def _peak_rows(peaks: Any) -> list[tuple[float, float, float | None]]:
     """(frequency, open level, closed level or None) from a peak_table or a list of Peak."""
     if peaks is None:
         return []
-    if isinstance(peaks, pd.DataFrame):
+    pd = sys.modules.get("pandas")  # a peak_table DataFrame was made with it
+    if pd is not None and isinstance(peaks, pd.DataFrame):
         return [(r.peak_hz, r.open_db, r.closed_db) for r in peaks.itertuples()]
     return [(p.freq_hz, p.mag_db, None) for p in peaks]
 
@@ -195,3 +234,55 @@ def plot_index(
     if title:
         ax.set_title(title)
     return save_png(fig, path)
+
+
+def in_two_processes(jobs: Sequence[Callable[[], object]]) -> None:
+    """Run ``jobs`` (each writes its own files, e.g. one figure), the first half in a forked
+    child process while this one runs the rest: two cores render two figures at once.
+
+    The outcome is that of running them in turn: a job the child could not finish (an
+    exception, a signal) runs again here, so its error is raised here. The child is killed
+    if this process stops waiting for it (an exception, Ctrl-C). Without ``os.fork``, or
+    with other threads running (a fork would copy their locks), the jobs run in turn.
+    """
+    half = len(jobs) // 2
+    if half == 0 or not hasattr(os, "fork") or threading.active_count() > 1:
+        for job in jobs:
+            job()
+        return
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    pid = os.fork()
+    if pid == 0:
+        _child_runs(jobs[:half])
+    reaped = False
+    try:
+        for job in jobs[half:]:
+            job()
+        status = os.waitpid(pid, 0)[1]
+        reaped = True
+    finally:
+        if not reaped:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+    if os.waitstatus_to_exitcode(status) != 0:
+        for job in jobs[:half]:
+            job()
+
+
+def _child_runs(jobs: Sequence[Callable[[], object]]) -> None:
+    """The forked child of :func:`in_two_processes`: run ``jobs``, exit 0 or 1 (no clean-up
+    of the parent's runs here: os._exit)."""
+    status = 1
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)  # the parent decides what an interrupt does
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        for job in jobs:
+            job()
+        status = 0
+    except BaseException:  # noqa: BLE001, S110 - the parent runs the jobs again
+        pass
+    finally:
+        os._exit(status)
