@@ -155,6 +155,62 @@ def test_in_place_without_isolation_or_inside_a_worker() -> None:
     assert outer != here and inner == outer
 
 
+def _wait_for(path: Path) -> None:
+    """Until ``path`` exists (a hang, not a wait, bounds a failing test: 60 s)."""
+    deadline = time.monotonic() + 60.0
+    while not path.exists():
+        assert time.monotonic() < deadline, f"{path.name} never came"
+        time.sleep(0.005)
+
+
+def test_meanwhile_runs_here_at_the_same_time_as_the_worker(tmp_path: Path) -> None:
+    """A handshake: each side waits for the other's file, so they run at once."""
+    seen: dict[str, object] = {}
+
+    def meanwhile() -> None:
+        seen["pid"] = os.getpid()
+        _wait_for(tmp_path / "worker")
+        (tmp_path / "meanwhile").touch()
+        time.sleep(0.05)  # still running when the worker returns: the join waits
+        seen["done"] = True
+
+    def work() -> int:
+        (tmp_path / "worker").touch()
+        _wait_for(tmp_path / "meanwhile")
+        return threading.active_count()  # forked before the thread started: only itself
+
+    assert call_isolated(work, meanwhile=meanwhile) == 1
+    assert seen == {"pid": os.getpid(), "done": True}
+    assert "vco-cosim-meanwhile" not in {t.name for t in threading.enumerate()}
+
+
+def test_meanwhile_errors_are_dropped_and_it_is_joined_on_a_worker_error() -> None:
+    done = []
+
+    def failing() -> None:
+        raise RuntimeError("not the caller's business")
+
+    def slow() -> None:
+        time.sleep(0.05)
+        done.append(1)
+
+    def work() -> None:
+        raise ConfigError("rig.toml: bad")
+
+    assert call_isolated(os.getpid, meanwhile=failing) != os.getpid()
+    with pytest.raises(ConfigError, match="rig.toml: bad"):
+        call_isolated(work, meanwhile=slow)
+    assert done == [1]
+
+
+def test_meanwhile_is_not_called_without_a_worker() -> None:
+    called = []
+    assert (
+        call_isolated(os.getpid, isolate=False, meanwhile=lambda: called.append(1)) == os.getpid()
+    )
+    assert called == []
+
+
 def test_the_worker_has_a_temp_root_that_the_parent_removes(private_tmp: Path) -> None:
     def work() -> str:
         root = temp_root()

@@ -2,15 +2,21 @@
 
 from __future__ import annotations
 
+import os
+import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from matplotlib.figure import Figure
 from matplotlib.image import imread
 
 from vco_cosim.analysis.peaks import peak_table
 from vco_cosim.report.plots import (
+    in_two_processes,
+    merge_bins,
     minmax_envelope,
     plot_envelope,
     plot_frf,
@@ -99,3 +105,71 @@ def test_long_series_are_drawn_as_their_min_max_envelope(tmp_path: Path, monkeyp
     plot_timeseries(frame, tmp_path / "ts.png")
     for ax in drawn[0].axes:
         assert max(line.get_xdata().size for line in ax.lines) <= 2 * plots.ENVELOPE_COLUMNS
+
+
+def test_merged_bins_keep_each_run_s_extremes() -> None:
+    rng = np.random.default_rng(1)
+    t = np.arange(2000) * 1e-3
+    lo = rng.standard_normal(2000)
+    hi = lo + rng.random(2000)
+    lo[17] = np.nan  # a bin without data is ignored
+    tm, lom, him = merge_bins(t, lo, hi, 880)
+    assert tm.size == lom.size == him.size == 880
+    starts = -(-np.arange(880) * 2000 // 880)
+    for b, (s, e) in enumerate(zip(starts, [*starts[1:], 2000], strict=True)):
+        assert lom[b] == np.nanmin(lo[s:e]) and him[b] == hi[s:e].max()
+        assert t[s] <= tm[b] <= t[e - 1]
+    assert np.nanmin(lo) == lom.min() and hi.max() == him.max()
+    short = merge_bins(t[:500], lo[:500], hi[:500], 880)  # fewer bins than columns: as it is
+    for merged, given in zip(short, (t[:500], lo[:500], hi[:500]), strict=True):
+        np.testing.assert_array_equal(merged, given)
+    ax = Figure().subplots()
+    plot_envelope(ax, t, lo, hi, columns=880)
+    assert ax.lines[0].get_xdata().size == 2 * 880
+
+
+def _pid_job(folder: Path, name: str) -> Callable[[], None]:
+    def job() -> None:
+        (folder / name).write_text(str(os.getpid()))
+
+    return job
+
+
+def test_two_processes_run_every_job_once_the_first_half_in_a_child(tmp_path: Path) -> None:
+    jobs = [_pid_job(tmp_path, n) for n in ("a", "b", "c")]
+    in_two_processes(jobs)
+    pids = {p.name: int(p.read_text()) for p in tmp_path.iterdir()}
+    assert pids["b"] == pids["c"] == os.getpid() != pids["a"]
+
+
+def test_a_job_the_child_fails_runs_again_here(tmp_path: Path) -> None:
+    here = os.getpid()
+    in_two_processes([_fails_but_in(here, tmp_path / "a"), _pid_job(tmp_path, "b")])
+    assert int((tmp_path / "a").read_text()) == here  # the child's attempt failed
+    with pytest.raises(RuntimeError, match="always"):
+        in_two_processes([_always_fails, _pid_job(tmp_path, "c")])
+
+
+def _fails_but_in(pid: int, path: Path) -> Callable[[], None]:
+    def job() -> None:
+        if os.getpid() != pid:
+            raise RuntimeError("only the parent can")
+        path.write_text(str(os.getpid()))
+
+    return job
+
+
+def _always_fails() -> None:
+    raise RuntimeError("always")
+
+
+def test_with_other_threads_running_the_jobs_run_here(tmp_path: Path) -> None:
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        in_two_processes([_pid_job(tmp_path, "a"), _pid_job(tmp_path, "b")])
+    finally:
+        stop.set()
+        other.join()
+    assert {int(p.read_text()) for p in tmp_path.iterdir()} == {os.getpid()}
