@@ -39,7 +39,9 @@ class Command(NamedTuple):
     name: str
     module: str
     help: str
-    light: bool = False  # no linear algebra: one BLAS thread starts faster (inspect ~1.4x CPU)
+    #: no linear algebra, or only on matrices too small for BLAS threads: one BLAS thread
+    #: starts faster (inspect ~1.4x CPU) and no idle pool spins beside the run's worker
+    light: bool = False
 
 
 #: The commands, in the order `vco-cosim --help` lists them (a test checks that each entry
@@ -67,7 +69,10 @@ COMMANDS: tuple[Command, ...] = (
         light=True,
     ),
     Command(
-        "run", "run", "run one rig configuration (TOML) and write time series, summary and plots"
+        "run",
+        "run",
+        "run one rig configuration (TOML) and write time series, summary and plots",
+        light=True,
     ),
     Command(
         "frf",

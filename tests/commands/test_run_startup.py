@@ -4,6 +4,7 @@ parent loads no simulation module, the record and summary are the in-memory run'
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -72,13 +73,19 @@ def test_the_parent_of_a_run_loads_no_simulation_module(fmus, tmp_path: Path, pl
     args = ["run", str(config_file(tmp_path)), "--out", str(tmp_path / "out")]
     args += [] if plots else ["--no-plots"]
     code = (
-        "import sys\nfrom vco_cosim.cli import main\n"
+        "import os, sys\nfrom vco_cosim.cli import main\n"
         f"assert main({args!r}) == 0\n"
+        "print(os.environ['OPENBLAS_NUM_THREADS'])\n"
         "print(' '.join(m for m in sys.modules if '.' not in m or m.startswith('vco_cosim')))"
     )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    loaded = set(proc.stdout.split())
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
+    )
+    threads, modules = proc.stdout.splitlines()[-2:]  # after the run's own line
+    loaded = set(modules.split())
     assert not loaded & set(WORKER_MODULES), proc.stdout
+    assert threads == "1"  # small matrices only: no BLAS thread pool to start or spin
     assert ("matplotlib" in loaded) == plots
     assert sorted(p.name for p in (tmp_path / "out").glob("*.png")) == (
         ["acceleration.png", "control.png"] if plots else []
