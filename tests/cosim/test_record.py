@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from vco_cosim.cosim.record import (
     ParquetSink,
     RecordStats,
     csv_text,
+    csv_text_in_two,
     sustained_growth,
 )
 from vco_cosim.cosim.signals import (
@@ -55,12 +57,36 @@ def feed(sink, frame: pd.DataFrame, cuts: list[int]) -> None:
 # --- sinks -------------------------------------------------------------------------------
 
 
-def test_csv_sink_writes_the_text_pandas_writes(tmp_path: Path) -> None:
-    frame = random_frame(3000)
-    sink = CsvSink(tmp_path / "t.csv")
-    feed(sink, frame, [1, 999, 2000])
+@pytest.mark.parametrize("processes", [1, 2])
+def test_csv_sink_writes_the_text_pandas_writes(tmp_path: Path, processes: int) -> None:
+    frame = random_frame(3000 if processes == 1 else 40000)
+    sink = CsvSink(tmp_path / "t.csv", processes)
+    feed(sink, frame, [1, 999, 2000, 21000])
     assert (tmp_path / "t.csv").read_text() == frame.to_csv(index=False)
     assert csv_text(frame.iloc[:0]) == ""
+
+
+def test_csv_text_in_two_is_csv_text_and_a_failed_child_changes_nothing(monkeypatch) -> None:
+    from vco_cosim.cosim import record
+
+    block = {c: random_frame(9000, seed=3)[c].to_numpy() for c in COLUMNS}
+    text = csv_text(block)
+    monkeypatch.setattr(record.threading, "active_count", lambda: 1)  # threads of other tests
+    forks = []
+    real_fork = record.os.fork
+    monkeypatch.setattr(record.os, "fork", lambda: forks.append(1) or real_fork())
+    assert csv_text_in_two(block) == text and forks == [1]
+    here, real_text = os.getpid(), record.csv_text
+
+    def fails_in_the_child(rows):
+        if os.getpid() != here:
+            raise MemoryError("the child could not")
+        return real_text(rows)
+
+    monkeypatch.setattr(record, "csv_text", fails_in_the_child)
+    assert csv_text_in_two(block) == text and forks == [1, 1]
+    small = {c: v[: 2 * record.CSV_FORK_ROWS - 1] for c, v in block.items()}
+    assert csv_text_in_two(small) == real_text(small) and forks == [1, 1]  # not forked
 
 
 def test_parquet_sink_round_trips_exactly(tmp_path: Path) -> None:

@@ -135,14 +135,20 @@ def _pid_job(folder: Path, name: str) -> Callable[[], None]:
     return job
 
 
-def test_two_processes_run_every_job_once_the_first_half_in_a_child(tmp_path: Path) -> None:
+def test_two_processes_run_every_job_once_the_first_half_in_a_child(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(threading, "active_count", lambda: 1)  # threads of other tests
     jobs = [_pid_job(tmp_path, n) for n in ("a", "b", "c")]
     in_two_processes(jobs)
     pids = {p.name: int(p.read_text()) for p in tmp_path.iterdir()}
     assert pids["b"] == pids["c"] == os.getpid() != pids["a"]
 
 
-def test_a_job_the_child_fails_runs_again_here(tmp_path: Path) -> None:
+def test_a_job_the_child_fails_runs_again_here(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(threading, "active_count", lambda: 1)
     here = os.getpid()
     in_two_processes([_fails_but_in(here, tmp_path / "a"), _pid_job(tmp_path, "b")])
     assert int((tmp_path / "a").read_text()) == here  # the child's attempt failed

@@ -23,7 +23,7 @@ and exits with status 3.
 Start-up: this process loads only what it needs to check the configuration and DIR; the
 worker loads the simulation (its modules are not needed here: the run comes back as a
 :class:`~vco_cosim.cosim.record.RecordedRun`) while this process loads matplotlib, and
-the two plots render in two processes at once.
+the two plots render in two processes at once; so does the CSV (half each).
 """
 
 from __future__ import annotations
@@ -209,10 +209,10 @@ def record_run(
     cfg: RigConfig, controller: Any | None, folder: Path, fmt: str = "csv", progress: bool = False
 ) -> RecordedRun:
     """:func:`vco_cosim.cosim.runner.record_run`, imported where it runs (in the worker:
-    this process never loads the simulation)."""
+    this process never loads the simulation), the CSV formatted on two cores."""
     from vco_cosim.cosim.runner import record_run as run_into_folder
 
-    return run_into_folder(cfg, controller, folder, fmt, progress)
+    return run_into_folder(cfg, controller, folder, fmt, progress, processes=2)
 
 
 def load_plotting() -> None:

@@ -21,6 +21,10 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
+import signal
+import tempfile
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +42,8 @@ COLUMNS = ("time", *RECORD_SIGNALS)
 WRITE_ROWS = 131072
 #: rows per CSV write: formatting holds ~600 bytes a row in Python objects meanwhile
 CSV_WRITE_ROWS = 16384
+#: fewest rows a second process formats half of (fewer: not worth its fork)
+CSV_FORK_ROWS = 2048
 #: columns of the run plots, kept as a min/max envelope
 ENVELOPE_COLUMNS = ("acceleration", "acceleration_true", "control", "force")
 #: envelope bins: more than the pixel columns of a run plot (880 at 8 in and 110 dpi)
@@ -156,19 +162,22 @@ class CsvSink(_BufferedFileSink):
     the shortest repr of each float (exact round trip), NaN as an empty field.
 
     Written with ``repr`` row by row rather than pandas' writer: the same text, ~1.6x
-    faster, and CSV formatting is what a long run spends most of its time on.
+    faster, and CSV formatting is what a long run spends most of its time on. With
+    ``processes=2`` a forked child formats half of each write meanwhile
+    (:func:`csv_text_in_two`): the same text, on two cores.
     """
 
     write_rows = CSV_WRITE_ROWS
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, processes: int = 1) -> None:
         super().__init__(path)
+        self._format = csv_text_in_two if processes > 1 else csv_text
         self._file: IO[str] | None = open(self.path, "w", newline="", encoding="utf-8")  # noqa: SIM115
         self._file.write(",".join(COLUMNS) + "\n")
 
     def _write(self, block: dict[str, np.ndarray]) -> None:
         assert self._file is not None
-        self._file.write(csv_text(block))
+        self._file.write(self._format(block))
 
     def _finish(self) -> None:
         if self._file is not None:
@@ -184,6 +193,51 @@ def csv_text(block: Mapping[str, Any]) -> str:
         return ""
     text = "\n".join(",".join(map(repr, row)) for row in zip(*columns, strict=True)) + "\n"
     return text.replace("nan", "")  # no float repr holds "nan" but NaN itself
+
+
+def csv_text_in_two(block: Mapping[str, np.ndarray]) -> str:
+    """:func:`csv_text` of ``block``, its first half of rows formatted by a forked child at
+    the same time (its text comes back through an unlinked temporary file).
+
+    The text is the same in any case: a child that fails (or is killed) leaves its half to
+    this process. Formatted here alone: fewer than 2 :data:`CSV_FORK_ROWS` rows, no
+    ``os.fork``, or other threads running (a fork would copy their locks).
+    """
+    n = len(next(iter(block.values()), ()))
+    if n < 2 * CSV_FORK_ROWS or not hasattr(os, "fork") or threading.active_count() > 1:
+        return csv_text(block)
+    half = n // 2
+    head, tail = ({c: v[rows] for c, v in block.items()} for rows in (slice(half), slice(half, n)))
+    with tempfile.TemporaryFile() as spill:
+        pid = os.fork()
+        if pid == 0:
+            _child_formats(head, spill)
+        reaped = False
+        try:
+            tail_text = csv_text(tail)
+            status = os.waitpid(pid, 0)[1]
+            reaped = True
+        finally:
+            if not reaped:
+                with contextlib.suppress(OSError):
+                    os.kill(pid, signal.SIGKILL)
+                    os.waitpid(pid, 0)
+        if os.waitstatus_to_exitcode(status) != 0:
+            return csv_text(head) + tail_text
+        spill.seek(0)
+        return spill.read().decode("utf-8") + tail_text
+
+
+def _child_formats(block: Mapping[str, np.ndarray], spill: IO[bytes]) -> None:
+    """The forked child of :func:`csv_text_in_two`: write the text, exit 0 (1 on failure);
+    never returns, runs no clean-up of its parent (os._exit)."""
+    status = 1
+    try:
+        spill.write(csv_text(block).encode("utf-8"))
+        spill.flush()
+        status = 0
+    finally:
+        os._exit(status)
 
 
 class ParquetSink(_BufferedFileSink):
@@ -220,12 +274,13 @@ class ParquetSink(_BufferedFileSink):
             writer.close()
 
 
-def file_sink(folder: Path, fmt: str) -> _BufferedFileSink:
-    """``timeseries.csv`` or ``timeseries.parquet`` in ``folder``."""
+def file_sink(folder: Path, fmt: str, processes: int = 1) -> _BufferedFileSink:
+    """``timeseries.csv`` or ``timeseries.parquet`` in ``folder`` (a CSV formatted by
+    ``processes`` processes, 1 or 2)."""
     if fmt not in FORMATS:
         raise ValueError(f"record format must be one of {FORMATS}, not {fmt!r}")
     return (
-        CsvSink(folder / "timeseries.csv")
+        CsvSink(folder / "timeseries.csv", processes)
         if fmt == "csv"
         else ParquetSink(folder / "timeseries.parquet")
     )

@@ -104,15 +104,17 @@ def record_run(
     folder: Path,
     fmt: str = "csv",
     progress: bool = False,
+    processes: int = 1,
 ) -> RecordedRun:
     """Run ``cfg`` and stream its record into ``folder`` as it is computed.
 
     Writes ``timeseries.csv`` (or ``timeseries.parquet``) chunk by chunk and the further
     tables (``adaptation_*.csv``); memory does not grow with the duration. On any
     exception (KeyboardInterrupt and SystemExit included) the partial record file is
-    removed before the exception goes on.
+    removed before the exception goes on. ``processes=2``: a forked child formats half of
+    the CSV (:func:`~vco_cosim.cosim.record.csv_text_in_two`), the same text.
     """
-    with file_sink(Path(folder), fmt) as sink:
+    with file_sink(Path(folder), fmt, processes) as sink:
         result = run_config(cfg, controller, progress=progress, sink=sink)
     files = [sink.path.name]
     for name, table in result.tables.items():
