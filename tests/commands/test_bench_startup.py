@@ -38,3 +38,29 @@ def test_bench_startup_json_reports_every_case(fmus, capsys) -> None:
     rows = json.loads(capsys.readouterr().out)["startup"]
     assert [r["case"] for r in rows] == ["help", "inspect", "run", "run --no-plots"]
     assert all(r["cpu_s"] > 0 and r["wall_s"] > 0 and r["runs"] == 1 for r in rows)
+
+
+def test_a_baseline_alternates_with_ours_and_gives_the_ratios(tmp_path, monkeypatch) -> None:
+    calls = []
+
+    def fake(args, cwd, python="ours"):
+        calls.append((python, args[0]))
+        return (1.0, 2.0) if python == "ours" else (2.0, 8.0)
+
+    monkeypatch.setattr(bs, "timed_cli", fake)
+    rows = bs.measure_startup(2, baseline="base")
+    assert [p for p, _ in calls[:4]] == ["ours", "base", "ours", "base"]
+    assert {a for p, a in calls if p == "base"} == {"--help", "inspect", "run"}
+    assert all(r["cpu_ratio"] == 0.5 and r["wall_ratio"] == 0.25 for r in rows)
+    assert rows[0]["baseline_wall_s"] == 8.0
+    table = bs.format_startup(rows)
+    assert "wall x" in table and table.splitlines()[1].split()[-1] == "0.25"
+    assert "wall x" not in bs.format_startup(
+        [{k: rows[0][k] for k in ("case", "cpu_s", "wall_s", "runs")}]
+    )
+
+
+def test_a_baseline_that_is_not_a_python_is_one_line(tmp_path, capsys) -> None:
+    assert main(["bench", "--startup", "--baseline", str(tmp_path / "nope")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--baseline" in err and "nope" in err

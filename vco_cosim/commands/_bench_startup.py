@@ -3,6 +3,10 @@
 Each case runs the CLI in a fresh interpreter, ``repeat`` times; the best run counts (CPU
 and wall): ``--help`` (the command table, no command imported), ``inspect`` of a library
 FMU, and a whole small run (the bench's 2 s RCO LQR run, with and without plots).
+
+With a ``baseline`` (the python of another installation, e.g. a checkout of main), each
+run is followed by the same run of the baseline's CLI: on a loaded machine the ratio of
+the two means something where either time alone does not.
 """
 
 from __future__ import annotations
@@ -31,15 +35,15 @@ def toml_text(table: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def timed_cli(args: list[str], cwd: Path) -> tuple[float, float]:
-    """(CPU, wall) seconds of ``vco-cosim ARGS`` in a fresh interpreter, its children's CPU
-    included; a failing run raises RuntimeError."""
+def timed_cli(args: list[str], cwd: Path, python: str = sys.executable) -> tuple[float, float]:
+    """(CPU, wall) seconds of ``vco-cosim ARGS`` in a fresh interpreter (``python``), its
+    children's CPU included; a failing run raises RuntimeError."""
     import subprocess
 
     before = os.times()
     t0 = time.perf_counter()
     proc = subprocess.run(
-        [sys.executable, "-m", "vco_cosim.cli", *args], cwd=cwd, capture_output=True, text=True
+        [python, "-m", "vco_cosim.cli", *args], cwd=cwd, capture_output=True, text=True
     )
     wall = time.perf_counter() - t0
     after = os.times()
@@ -66,28 +70,51 @@ def startup_cases(folder: Path) -> dict[str, list[str]]:
     }
 
 
-def measure_startup(repeat: int) -> list[dict[str, Any]]:
+def measure_startup(repeat: int, baseline: str | None = None) -> list[dict[str, Any]]:
     """``{case, args, cpu_s, wall_s, runs}`` per case: the best CPU and the best wall of
-    ``repeat`` runs."""
+    ``repeat`` runs; with ``baseline`` also ``baseline_cpu_s``, ``baseline_wall_s`` (its
+    runs alternate with ours) and ``cpu_ratio``, ``wall_ratio`` (ours over the baseline's)."""
     rows = []
     with tempfile.TemporaryDirectory(prefix="vco-cosim-startup-") as tmp:
         folder = Path(tmp)
+        (folder / "baseline").mkdir()
+        base_cases = startup_cases(folder / "baseline")
         for case, args in startup_cases(folder).items():
-            times = [timed_cli(args, folder) for _ in range(repeat)]
-            rows.append(
-                {
-                    "case": case,
-                    "args": ["vco-cosim", *(a.replace(tmp, "TMP") for a in args)],
-                    "cpu_s": min(c for c, _ in times),
-                    "wall_s": min(w for _, w in times),
-                    "runs": repeat,
-                }
-            )
+            ours, theirs = [], []
+            for _ in range(repeat):
+                ours.append(timed_cli(args, folder))
+                if baseline is not None:
+                    theirs.append(timed_cli(base_cases[case], folder, baseline))
+            row = {
+                "case": case,
+                "args": ["vco-cosim", *(a.replace(tmp, "TMP") for a in args)],
+                **_best(ours),
+                "runs": repeat,
+            }
+            if theirs:
+                base = _best(theirs)
+                row |= {f"baseline_{k}": v for k, v in base.items()}
+                row |= {"cpu_ratio": row["cpu_s"] / base["cpu_s"]}
+                row |= {"wall_ratio": row["wall_s"] / base["wall_s"]}
+            rows.append(row)
     return rows
+
+
+def _best(times: list[tuple[float, float]]) -> dict[str, float]:
+    return {"cpu_s": min(c for c, _ in times), "wall_s": min(w for _, w in times)}
 
 
 def format_startup(rows: list[dict[str, Any]]) -> str:
     title = f"start-up (best of {rows[0]['runs']})"
-    lines = [f"{title:32s} {'CPU s':>7s} {'wall s':>7s}"]
-    lines += [f"{r['case']:32s} {r['cpu_s']:7.2f} {r['wall_s']:7.2f}" for r in rows]
+    with_base = "wall_ratio" in rows[0]
+    head = f"{title:32s} {'CPU s':>7s} {'wall s':>7s}"
+    if with_base:
+        head += f" {'base CPU':>9s} {'base wall':>9s} {'CPU x':>6s} {'wall x':>6s}"
+    lines = [head]
+    for r in rows:
+        line = f"{r['case']:32s} {r['cpu_s']:7.2f} {r['wall_s']:7.2f}"
+        if with_base:
+            line += f" {r['baseline_cpu_s']:9.2f} {r['baseline_wall_s']:9.2f}"
+            line += f" {r['cpu_ratio']:6.2f} {r['wall_ratio']:6.2f}"
+        lines.append(line)
     return "\n".join(lines)

@@ -17,7 +17,8 @@ of all), ``isolation_cpu_ratio`` the same by CPU time (steadier on a loaded mach
 back one run's record (fork, transfer, clean-up; the FMUs' instantiation moves to the worker
 and costs the same there).
 
-``--startup`` instead times the CLI's start-up (:mod:`vco_cosim.commands._bench_startup`).
+``--startup`` instead times the CLI's start-up (:mod:`vco_cosim.commands._bench_startup`),
+with ``--baseline PYTHON`` next to another installation's in the same loop.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -74,6 +76,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--startup",
         action="store_true",
         help="time the CLI start-up instead: --help, inspect, a 2 s run (CPU and wall)",
+    )
+    parser.add_argument(
+        "--baseline",
+        metavar="PYTHON",
+        default=None,
+        help="with --startup: also time the CLI of this python (e.g. main's venv), "
+        "alternating with ours, and print the ratios",
     )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
 
@@ -196,6 +205,10 @@ def format_table(r: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _runnable(path: str) -> bool:
+    return Path(path).is_file() and os.access(path, os.X_OK)
+
+
 def run(args: argparse.Namespace) -> int:
     from vco_cosim.errors import ConfigError
 
@@ -207,10 +220,12 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--isolation-wall must be > 0, got {args.isolation_wall}")
     if not args.variant_wall >= 0:
         raise ConfigError(f"--variant-wall must be >= 0, got {args.variant_wall}")
+    if args.baseline is not None and not (args.startup and _runnable(args.baseline)):
+        raise ConfigError(f"--baseline {args.baseline}: needs --startup and a python to run")
     if args.startup:
         from vco_cosim.commands._bench_startup import format_startup, measure_startup
 
-        rows = measure_startup(args.repeat)
+        rows = measure_startup(args.repeat, args.baseline)
         print(json.dumps({"startup": rows}, indent=2) if args.json else format_startup(rows))
         return 0
     result = measure(args.duration, args.variant_wall, args.isolation_wall)
