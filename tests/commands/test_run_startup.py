@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -92,10 +93,23 @@ def test_the_parent_of_a_run_loads_no_simulation_module(fmus, tmp_path: Path, pl
     )
 
 
-def test_run_plots_in_two_processes_are_those_drawn_in_turn(fmus, tmp_path: Path) -> None:
+def test_run_plots_in_two_processes_are_those_drawn_in_turn(
+    fmus, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """The same pixels whether the plot is rendered in the child or in this process."""
+    from vco_cosim.report import plots
+
+    monkeypatch.setattr(threading, "active_count", lambda: 1)  # threads of other tests
+    child_runs = plots._child_runs
+
+    def marked(jobs):  # runs in the forked child
+        (tmp_path / "child").write_text(str(len(jobs)))
+        child_runs(jobs)
+
+    monkeypatch.setattr(plots, "_child_runs", marked)
     out = tmp_path / "out"
     assert main(["run", str(config_file(tmp_path)), "--out", str(out)]) == 0
+    assert (tmp_path / "child").read_text() == "1"  # acceleration.png came from the child
     summary = json.loads((out / "summary.json").read_text())
     assert summary["stable"]
     run = _recorded(tmp_path / "again", config_file(tmp_path))
