@@ -123,3 +123,15 @@ def _recorded(folder: Path, cfg_path: Path) -> RecordedRun:
 
     folder.mkdir()
     return record_run(load_config(cfg_path), None, folder)
+
+
+def test_an_adaptive_run_plots_its_theta_beside_the_others(fmus, tmp_path: Path) -> None:
+    cfg = tmp_path / "adaptive.toml"
+    text = (Path(__file__).resolve().parents[2] / "examples" / "s2_adaptive.toml").read_text()
+    cfg.write_text(text.replace("duration = 2.0", "duration = 0.3"))
+    out = tmp_path / "out"
+    assert main(["run", str(cfg), "--out", str(out), "--no-progress"]) == 0
+    for name in ("acceleration.png", "control.png", "theta.png"):
+        image = imread(out / name)
+        assert image.shape[0] > 300 and image[..., :3].std() > 0.05, name
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".") and "png" in p.name]

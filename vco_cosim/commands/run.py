@@ -148,15 +148,18 @@ def summary_document(run: RecordedRun, config_path: Path, raw: dict) -> dict:
 
 def write_plots(run: RecordedRun, folder: Path) -> None:
     """acceleration.png and control.png (versus time), from the record's min/max envelope,
-    rendered at once in two processes (:func:`~vco_cosim.report.plots.in_two_processes`)."""
+    and theta.png of an online-tuned controller, rendered in two processes at once
+    (:func:`~vco_cosim.report.plots.in_two_processes`)."""
     from vco_cosim.report.plots import in_two_processes
 
-    in_two_processes(
-        [
-            functools.partial(write_run_plot, run, folder / name, lines, ylabel)
-            for name, lines, ylabel in RUN_PLOTS
-        ]
-    )
+    jobs = [
+        functools.partial(write_run_plot, run, folder / name, lines, ylabel)
+        for name, lines, ylabel in RUN_PLOTS
+    ]
+    if "adaptation_history" in run.tables:
+        history = run.tables["adaptation_history"]
+        jobs.append(functools.partial(write_theta_plot, history, folder / "theta.png"))
+    in_two_processes(jobs)
 
 
 def write_run_plot(
@@ -245,8 +248,6 @@ def write_results(
     (folder / "summary.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
     if plots:
         write_plots(recorded, folder)
-        if "adaptation_history" in recorded.tables:
-            write_theta_plot(recorded.tables["adaptation_history"], folder / "theta.png")
     return recorded
 
 
