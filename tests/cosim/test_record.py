@@ -66,6 +66,16 @@ def test_csv_sink_writes_the_text_pandas_writes(tmp_path: Path, processes: int) 
     assert csv_text(frame.iloc[:0]) == ""
 
 
+def test_csv_text_of_twin_columns_is_pandas_text() -> None:
+    """Bit-equal columns share their text; equal but not bit-equal ones (0.0, -0.0) do not."""
+    frame = random_frame(500, seed=4)
+    frame["acceleration_true"] = frame["acceleration"]
+    frame["displacement"] = 0.0
+    frame["velocity"] = -0.0
+    frame.loc[7, "velocity"] = np.nan
+    assert csv_text(frame) == frame.to_csv(index=False).split("\n", 1)[1]
+
+
 def test_csv_text_in_two_is_csv_text_and_a_failed_child_changes_nothing(monkeypatch) -> None:
     from vco_cosim.cosim import record
 

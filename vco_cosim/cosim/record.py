@@ -187,11 +187,20 @@ class CsvSink(_BufferedFileSink):
 
 def csv_text(block: Mapping[str, Any]) -> str:
     """Rows of ``block`` (column name -> values: a dict of arrays or a DataFrame) as CSV
-    lines (no header): repr of each float, NaN empty."""
-    columns = [np.asarray(block[c], dtype=float).tolist() for c in block]
-    if not columns or not columns[0]:
+    lines (no header): repr of each float, NaN empty.
+
+    A column bit for bit equal to an earlier one (the true and measured acceleration
+    without sensor noise) reuses its text: repr is nearly all the time spent here.
+    """
+    columns = [np.asarray(block[c], dtype=float) for c in block]
+    if not columns or not columns[0].size:
         return ""
-    text = "\n".join(",".join(map(repr, row)) for row in zip(*columns, strict=True)) + "\n"
+    texts: list[list[str]] = []
+    for i, column in enumerate(columns):
+        bits = column.view(np.uint64)
+        twin = next((j for j in range(i) if np.array_equal(columns[j].view(np.uint64), bits)), None)
+        texts.append(texts[twin] if twin is not None else list(map(repr, column.tolist())))
+    text = "\n".join(map(",".join, zip(*texts, strict=True))) + "\n"
     return text.replace("nan", "")  # no float repr holds "nan" but NaN itself
 
 
