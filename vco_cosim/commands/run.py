@@ -167,9 +167,11 @@ def write_run_plot(
 ) -> Path:
     """One run plot: the envelope of each (column, label) of ``lines`` against time.
 
-    The record's envelope bins are merged to one per pixel column of the figure
+    The record's 2000 envelope bins are merged to one per pixel column of the figure
     (:func:`~vco_cosim.report.plots.merge_bins`): still the min and max of the samples in
-    each column, so the picture does not change, at less than half the drawing time.
+    each column, so the picture does not change (every column's extent within a pixel of
+    the 2000-bin drawing's), but Agg strokes a zigzag half as long (a white-noise
+    acceleration plot renders ~1.6x faster).
     """
     from matplotlib.figure import Figure
 
