@@ -10,28 +10,40 @@ memory:
   included, :meth:`abort` closes and removes the partial file;
 - :class:`RecordStats` accumulates the summary figures (RMS values, index L (3.57) per
   interval), the per-interval energy of every signal (the stability evidence of
-  :func:`sustained_growth`) and a min/max envelope for the plots.
+  :func:`sustained_growth`) and a min/max envelope for the plots;
+- :class:`RecordedRun` is what a run into a file hands back for its summary and plots.
+
+pandas is imported only where a DataFrame is made (:meth:`MemorySink.frame`, Parquet): a
+`vco-cosim run` to CSV never loads it.
 """
 
 from __future__ import annotations
 
 import contextlib
 import math
+import os
+import signal
+import tempfile
+import threading
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any, Protocol
+from typing import IO, TYPE_CHECKING, Any, Protocol
 
 import numpy as np
-import pandas as pd
 
 from vco_cosim.cosim.signals import RECORD_SIGNALS
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 COLUMNS = ("time", *RECORD_SIGNALS)
 #: rows per Parquet row group (~8 MB of float64)
 WRITE_ROWS = 131072
 #: rows per CSV write: formatting holds ~600 bytes a row in Python objects meanwhile
 CSV_WRITE_ROWS = 16384
+#: fewest rows a second process formats half of (fewer: not worth its fork)
+CSV_FORK_ROWS = 2048
 #: columns of the run plots, kept as a min/max envelope
 ENVELOPE_COLUMNS = ("acceleration", "acceleration_true", "control", "force")
 #: envelope bins: more than the pixel columns of a run plot (880 at 8 in and 110 dpi)
@@ -69,6 +81,8 @@ class MemorySink:
 
     def frame(self) -> pd.DataFrame:
         """The rows received, as a DataFrame with the record's columns in order."""
+        import pandas as pd
+
         return pd.DataFrame({k: v[: self.rows] for k, v in self.columns.items()}, columns=COLUMNS)
 
 
@@ -79,7 +93,7 @@ class _BufferedFileSink:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self._parts: list[pd.DataFrame] = []
+        self._parts: list[dict[str, np.ndarray]] = []
         self._buffered = 0
         self.rows = 0
         self.closed = False
@@ -89,8 +103,7 @@ class _BufferedFileSink:
             if k0 != self.rows:
                 raise ValueError(f"{self.path.name}: rows {k0}..{k1} do not follow {self.rows}")
             # a copy: the master reuses its chunk buffers
-            block = {c: np.array(arrays[c], dtype=float) for c in COLUMNS}
-            self._parts.append(pd.DataFrame(block, columns=COLUMNS))
+            self._parts.append({c: np.array(arrays[c], dtype=float) for c in COLUMNS})
             self._buffered += k1 - k0
             self.rows = k1
             if self._buffered >= self.write_rows:
@@ -122,12 +135,13 @@ class _BufferedFileSink:
     def _flush(self, final: bool = False) -> None:
         if not self._parts and not (final and self.rows == 0):
             return
-        parts = self._parts or [pd.DataFrame(columns=list(COLUMNS), dtype=float)]
-        block = parts[0] if len(parts) == 1 else pd.concat(parts, ignore_index=True)
-        self._parts, self._buffered = [], 0
-        self._write(block)
+        parts, self._parts, self._buffered = self._parts, [], 0
+        self._write(
+            {c: np.concatenate([p[c] for p in parts]) if parts else np.empty(0) for c in COLUMNS}
+        )
 
-    def _write(self, block: pd.DataFrame) -> None:
+    def _write(self, block: dict[str, np.ndarray]) -> None:
+        """Write ``block`` (float64 arrays of equal length, one per column, in order)."""
         raise NotImplementedError
 
     def _finish(self) -> None:
@@ -148,19 +162,22 @@ class CsvSink(_BufferedFileSink):
     the shortest repr of each float (exact round trip), NaN as an empty field.
 
     Written with ``repr`` row by row rather than pandas' writer: the same text, ~1.6x
-    faster, and CSV formatting is what a long run spends most of its time on.
+    faster, and CSV formatting is what a long run spends most of its time on. With
+    ``processes=2`` a forked child formats half of each write meanwhile
+    (:func:`csv_text_in_two`): the same text, on two cores.
     """
 
     write_rows = CSV_WRITE_ROWS
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, processes: int = 1) -> None:
         super().__init__(path)
+        self._format = csv_text_in_two if processes > 1 else csv_text
         self._file: IO[str] | None = open(self.path, "w", newline="", encoding="utf-8")  # noqa: SIM115
         self._file.write(",".join(COLUMNS) + "\n")
 
-    def _write(self, block: pd.DataFrame) -> None:
+    def _write(self, block: dict[str, np.ndarray]) -> None:
         assert self._file is not None
-        self._file.write(csv_text(block))
+        self._file.write(self._format(block))
 
     def _finish(self) -> None:
         if self._file is not None:
@@ -168,13 +185,68 @@ class CsvSink(_BufferedFileSink):
             file.close()
 
 
-def csv_text(block: pd.DataFrame) -> str:
-    """Rows of ``block`` as CSV lines (no header): repr of each float, NaN empty."""
-    columns = [block[c].to_numpy(dtype=float).tolist() for c in block.columns]
-    if not columns or not columns[0]:
+def csv_text(block: Mapping[str, Any]) -> str:
+    """Rows of ``block`` (column name -> values: a dict of arrays or a DataFrame) as CSV
+    lines (no header): repr of each float, NaN empty.
+
+    A column bit for bit equal to an earlier one (the true and measured acceleration
+    without sensor noise) reuses its text: repr is nearly all the time spent here.
+    """
+    columns = [np.asarray(block[c], dtype=float) for c in block]
+    if not columns or not columns[0].size:
         return ""
-    text = "\n".join(",".join(map(repr, row)) for row in zip(*columns, strict=True)) + "\n"
+    texts: list[list[str]] = []
+    for i, column in enumerate(columns):
+        bits = column.view(np.uint64)
+        twin = next((j for j in range(i) if np.array_equal(columns[j].view(np.uint64), bits)), None)
+        texts.append(texts[twin] if twin is not None else list(map(repr, column.tolist())))
+    text = "\n".join(map(",".join, zip(*texts, strict=True))) + "\n"
     return text.replace("nan", "")  # no float repr holds "nan" but NaN itself
+
+
+def csv_text_in_two(block: Mapping[str, np.ndarray]) -> str:
+    """:func:`csv_text` of ``block``, its first half of rows formatted by a forked child at
+    the same time (its text comes back through an unlinked temporary file).
+
+    The text is the same in any case: a child that fails (or is killed) leaves its half to
+    this process. Formatted here alone: fewer than 2 :data:`CSV_FORK_ROWS` rows, no
+    ``os.fork``, or other threads running (a fork would copy their locks).
+    """
+    n = len(next(iter(block.values()), ()))
+    if n < 2 * CSV_FORK_ROWS or not hasattr(os, "fork") or threading.active_count() > 1:
+        return csv_text(block)
+    half = n // 2
+    head, tail = ({c: v[rows] for c, v in block.items()} for rows in (slice(half), slice(half, n)))
+    with tempfile.TemporaryFile() as spill:
+        pid = os.fork()
+        if pid == 0:
+            _child_formats(head, spill)
+        reaped = False
+        try:
+            tail_text = csv_text(tail)
+            status = os.waitpid(pid, 0)[1]
+            reaped = True
+        finally:
+            if not reaped:
+                with contextlib.suppress(OSError):
+                    os.kill(pid, signal.SIGKILL)
+                    os.waitpid(pid, 0)
+        if os.waitstatus_to_exitcode(status) != 0:
+            return csv_text(head) + tail_text
+        spill.seek(0)
+        return spill.read().decode("utf-8") + tail_text
+
+
+def _child_formats(block: Mapping[str, np.ndarray], spill: IO[bytes]) -> None:
+    """The forked child of :func:`csv_text_in_two`: write the text, exit 0 (1 on failure);
+    never returns, runs no clean-up of its parent (os._exit)."""
+    status = 1
+    try:
+        spill.write(csv_text(block).encode("utf-8"))
+        spill.flush()
+        status = 0
+    finally:
+        os._exit(status)
 
 
 class ParquetSink(_BufferedFileSink):
@@ -198,8 +270,11 @@ class ParquetSink(_BufferedFileSink):
             use_byte_stream_split=True,
         )
 
-    def _write(self, block: pd.DataFrame) -> None:
-        table = self._pa.Table.from_pandas(block, schema=self._schema, preserve_index=False)
+    def _write(self, block: dict[str, np.ndarray]) -> None:
+        import pandas as pd  # from_pandas: the schema's pandas metadata, as pandas reads it
+
+        frame = pd.DataFrame(block, columns=COLUMNS)
+        table = self._pa.Table.from_pandas(frame, schema=self._schema, preserve_index=False)
         self._writer.write_table(table)
 
     def _finish(self) -> None:
@@ -208,12 +283,13 @@ class ParquetSink(_BufferedFileSink):
             writer.close()
 
 
-def file_sink(folder: Path, fmt: str) -> _BufferedFileSink:
-    """``timeseries.csv`` or ``timeseries.parquet`` in ``folder``."""
+def file_sink(folder: Path, fmt: str, processes: int = 1) -> _BufferedFileSink:
+    """``timeseries.csv`` or ``timeseries.parquet`` in ``folder`` (a CSV formatted by
+    ``processes`` processes, 1 or 2)."""
     if fmt not in FORMATS:
         raise ValueError(f"record format must be one of {FORMATS}, not {fmt!r}")
     return (
-        CsvSink(folder / "timeseries.csv")
+        CsvSink(folder / "timeseries.csv", processes)
         if fmt == "csv"
         else ParquetSink(folder / "timeseries.parquet")
     )
@@ -354,6 +430,23 @@ class RecordStats:
     def envelope(self) -> dict[str, np.ndarray]:
         """Min/max envelope of the plotted signals (see :class:`_Envelope`)."""
         return self._envelope.result(self.step, self.rows)
+
+
+@dataclass
+class RecordedRun:
+    """A run whose record went to a file: what is needed to write its summary and plots.
+
+    Plain data (picklable), so a worker process can return it; defined here, with no
+    pandas at import, so the parent of that worker need not load what the run loaded.
+    """
+
+    summary: dict[str, Any]
+    stable: bool
+    message: str
+    #: min/max envelope of the plotted signals (``time``, ``<signal>_min``, ``_max``)
+    envelope: dict[str, np.ndarray]
+    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+    files: list[str] = field(default_factory=list)
 
 
 # --- stability evidence --------------------------------------------------------------------
