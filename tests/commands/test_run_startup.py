@@ -93,6 +93,22 @@ def test_the_parent_of_a_run_loads_no_simulation_module(fmus, tmp_path: Path, pl
     )
 
 
+def test_a_run_needs_no_pandas_in_either_process(fmus, tmp_path: Path) -> None:
+    """With ``import pandas`` made to fail (a shadowing package first on the path), the
+    LQR run still writes its record and summary: neither the parent nor the isolated
+    worker imports pandas (~0.3 s of every run's start)."""
+    shim = tmp_path / "shim" / "pandas"
+    shim.mkdir(parents=True)
+    (shim / "__init__.py").write_text("raise ImportError('pandas is blocked by the test')\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(shim.parent), *sys.path])}
+    out = tmp_path / "out"
+    args = ["run", str(config_file(tmp_path)), "--out", str(out), "--no-plots"]
+    code = f"from vco_cosim.cli import main\nraise SystemExit(main({args!r}))"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "timeseries.csv").is_file() and (out / "summary.json").is_file()
+
+
 def test_run_plots_in_two_processes_are_those_drawn_in_turn(
     fmus, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

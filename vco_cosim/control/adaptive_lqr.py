@@ -31,10 +31,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from vco_cosim.control.design import (
     register,
@@ -53,6 +52,9 @@ from vco_cosim.tuning.gains import TABLE_5_1
 from vco_cosim.tuning.spsa import NLSPSA, SplitMix64
 from vco_cosim.vco.model import DesignPlant, design_plant
 from vco_cosim.vco.params import ActuatorParams, VCOParams
+
+if TYPE_CHECKING:  # pandas loads only when a history is read (a run's worker never does)
+    import pandas as pd
 
 #: Q_initial, R_initial of section 5.2
 Q_INITIAL = (1.0, 1.0, 1.2, 1.0)
@@ -411,6 +413,8 @@ class AdaptiveLQRController:
     @property
     def evaluations(self) -> pd.DataFrame:
         """One row per m-sample evaluation: iteration, side, time span, L̂ (5.7), θ applied."""
+        import pandas as pd
+
         self._settle()
         return pd.DataFrame(self._eval_rows)
 
