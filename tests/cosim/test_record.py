@@ -77,14 +77,15 @@ def test_csv_text_of_twin_columns_is_pandas_text() -> None:
 
 
 def test_csv_text_in_two_is_csv_text_and_a_failed_child_changes_nothing(monkeypatch) -> None:
+    from vco_cosim import forked
     from vco_cosim.cosim import record
 
     block = {c: random_frame(9000, seed=3)[c].to_numpy() for c in COLUMNS}
     text = csv_text(block)
-    monkeypatch.setattr(record.threading, "active_count", lambda: 1)  # threads of other tests
+    monkeypatch.setattr(forked.threading, "active_count", lambda: 1)  # threads of other tests
     forks = []
-    real_fork = record.os.fork
-    monkeypatch.setattr(record.os, "fork", lambda: forks.append(1) or real_fork())
+    real_fork = forked.os.fork
+    monkeypatch.setattr(forked.os, "fork", lambda: forks.append(1) or real_fork())
     assert csv_text_in_two(block) == text and forks == [1]
     here, real_text = os.getpid(), record.csv_text
 

@@ -21,10 +21,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
-import signal
-import tempfile
-import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -212,41 +208,16 @@ def csv_text_in_two(block: Mapping[str, np.ndarray]) -> str:
     this process. Formatted here alone: fewer than 2 :data:`CSV_FORK_ROWS` rows, no
     ``os.fork``, or other threads running (a fork would copy their locks).
     """
+    from vco_cosim.forked import beside_a_child, can_fork
+
     n = len(next(iter(block.values()), ()))
-    if n < 2 * CSV_FORK_ROWS or not hasattr(os, "fork") or threading.active_count() > 1:
+    if n < 2 * CSV_FORK_ROWS or not can_fork():
         return csv_text(block)
     half = n // 2
     head, tail = ({c: v[rows] for c, v in block.items()} for rows in (slice(half), slice(half, n)))
-    with tempfile.TemporaryFile() as spill:
-        pid = os.fork()
-        if pid == 0:
-            _child_formats(head, spill)
-        reaped = False
-        try:
-            tail_text = csv_text(tail)
-            status = os.waitpid(pid, 0)[1]
-            reaped = True
-        finally:
-            if not reaped:
-                with contextlib.suppress(OSError):
-                    os.kill(pid, signal.SIGKILL)
-                    os.waitpid(pid, 0)
-        if os.waitstatus_to_exitcode(status) != 0:
-            return csv_text(head) + tail_text
-        spill.seek(0)
-        return spill.read().decode("utf-8") + tail_text
-
-
-def _child_formats(block: Mapping[str, np.ndarray], spill: IO[bytes]) -> None:
-    """The forked child of :func:`csv_text_in_two`: write the text, exit 0 (1 on failure);
-    never returns, runs no clean-up of its parent (os._exit)."""
-    status = 1
-    try:
-        spill.write(csv_text(block).encode("utf-8"))
-        spill.flush()
-        status = 0
-    finally:
-        os._exit(status)
+    tail_text, head_bytes = beside_a_child(lambda: csv_text(head).encode("utf-8"),
+                                           lambda: csv_text(tail))  # fmt: skip
+    return (csv_text(head) if head_bytes is None else head_bytes.decode("utf-8")) + tail_text
 
 
 class ParquetSink(_BufferedFileSink):

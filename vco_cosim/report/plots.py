@@ -7,11 +7,7 @@ half-written PNG. :func:`in_two_processes` renders independent figures on two co
 
 from __future__ import annotations
 
-import contextlib
-import os
-import signal
 import sys
-import threading
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -66,14 +62,7 @@ def minmax_envelope(
 
     A series no longer than ``columns`` comes back as it is (min = max = y).
     """
-    t, y = np.asarray(t, float), np.asarray(y, float)
-    if y.size <= columns:
-        return t, y, y
-    starts = -(-np.arange(columns) * y.size // columns)  # ceil(b n / columns)
-    ends = np.append(starts[1:], y.size) - 1
-    with np.errstate(invalid="ignore"):
-        lo, hi = np.fmin.reduceat(y, starts), np.fmax.reduceat(y, starts)
-    return 0.5 * (t[starts] + t[ends]), lo, hi
+    return merge_bins(t, y, y, columns)
 
 
 def merge_bins(t: Any, lo: Any, hi: Any, columns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -245,44 +234,21 @@ def in_two_processes(jobs: Sequence[Callable[[], object]]) -> None:
     if this process stops waiting for it (an exception, Ctrl-C). Without ``os.fork``, or
     with other threads running (a fork would copy their locks), the jobs run in turn.
     """
+    from vco_cosim.forked import beside_a_child, can_fork
+
     half = len(jobs) // 2
-    if half == 0 or not hasattr(os, "fork") or threading.active_count() > 1:
+    if half == 0 or not can_fork():
         for job in jobs:
             job()
         return
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(Exception):
-            stream.flush()
-    pid = os.fork()
-    if pid == 0:
-        _child_runs(jobs[:half])
-    reaped = False
-    try:
-        for job in jobs[half:]:
-            job()
-        status = os.waitpid(pid, 0)[1]
-        reaped = True
-    finally:
-        if not reaped:
-            with contextlib.suppress(OSError):
-                os.kill(pid, signal.SIGKILL)
-                os.waitpid(pid, 0)
-    if os.waitstatus_to_exitcode(status) != 0:
+    _, done = beside_a_child(lambda: _child_runs(jobs[:half]), lambda: [j() for j in jobs[half:]])
+    if done is None:
         for job in jobs[:half]:
             job()
 
 
-def _child_runs(jobs: Sequence[Callable[[], object]]) -> None:
-    """The forked child of :func:`in_two_processes`: run ``jobs``, exit 0 or 1 (no clean-up
-    of the parent's runs here: os._exit)."""
-    status = 1
-    try:
-        signal.signal(signal.SIGINT, signal.SIG_DFL)  # the parent decides what an interrupt does
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        for job in jobs:
-            job()
-        status = 0
-    except BaseException:  # noqa: BLE001, S110 - the parent runs the jobs again
-        pass
-    finally:
-        os._exit(status)
+def _child_runs(jobs: Sequence[Callable[[], object]]) -> bytes:
+    """The forked child's part of :func:`in_two_processes`: run ``jobs`` (no bytes back)."""
+    for job in jobs:
+        job()
+    return b""
