@@ -37,7 +37,9 @@ INPUT_PORTS = {
     "host_displacement",
     "host_velocity",
 }
-CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden"]
+#: -O3 (vectorising, inlining the generated model into the RK4 loop) keeps IEEE double
+#: arithmetic as written: no -ffast-math, and no -march (no FMA contraction on x86-64)
+CFLAGS = ["-std=c99", "-O3", "-fPIC", "-shared", "-fvisibility=hidden"]
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 

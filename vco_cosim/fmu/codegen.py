@@ -21,15 +21,15 @@ import casadi as ca
 from vco_cosim.fmu.modelica_ode import ExplicitOde
 
 #: Version of the C wrapper and of the code layout; part of every FMU's source hash.
-TEMPLATE_VERSION = "vco-fmi2-2"
+TEMPLATE_VERSION = "vco-fmi2-3"
 
 C_DIR = Path(__file__).with_name("c")
 #: the project's own C sources of the wrapper (hashed into every FMU's identity)
 OWN_C_FILES = ("vco_fmi2.c", "vco_core.c", "vco_core.h", "exact_step.c", "exact_step.h")
 FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 WRAPPER_FILES = OWN_C_FILES + FMI2_HEADERS
-#: compiled (listed in <SourceFiles>)
-SOURCE_FILES = ("vco_fmi2.c", "vco_core.c", "exact_step.c", "model_casadi.c")
+#: compiled (listed in <SourceFiles>); vco_core.c includes the generated model_casadi.c
+SOURCE_FILES = ("vco_fmi2.c", "vco_core.c", "exact_step.c")
 #: CS doStep integrators: exact discretisation (LTI models only) or RK4 substeps
 STEPPINGS = ("exact", "rk4")
 
@@ -77,10 +77,35 @@ def _c_array(ctype: str, name: str, values: list, fmt) -> str:
     return f"static const {ctype} {name}[{len(items)}] = {{{', '.join(items)}}};\n"
 
 
+def time_split(ode: ExplicitOde, prefix: str = "") -> tuple[ca.Function, ...]:
+    """The model split at its time part: ``tq``: q = g(t, p), the largest subexpressions
+    of der(x), z and pc free of x and u (a time-varying mass or stiffness, parameter-only
+    terms); ``rhsq``: der(x) = f(t, x, u, p, q); ``odeq``: (der(x), z, pc) likewise.
+
+    The same SX operations on the same operands, so ``rhsq(t, x, u, p, tq(t, p))`` is
+    ``rhs(t, x, u, p)`` bit for bit (and ``odeq`` is ``ode``). The C core evaluates ``tq``
+    once per distinct time: 2 per RK4 substep instead of 4, and not again for the
+    outputs at the end of a step.
+    """
+    t, x, u, p = ode.t, ode.x, ode.u, ode.p
+    exprs, symbols, parts = ca.extract_parametric([ode.xdot, ode.z, ode.pc], ca.vertcat(t, p))
+    q_sym, q_val = ca.vertcat(*symbols), ca.vertcat(*parts)
+    if not symbols:
+        q_sym = q_val = ca.SX(0, 1)
+    return (
+        ca.Function(prefix + "tq", [t, p], [q_val]),
+        ca.Function(prefix + "rhsq", [t, x, u, p, q_sym], [exprs[0]]),
+        ca.Function(prefix + "odeq", [t, x, u, p, q_sym], exprs),
+    )
+
+
 def write_casadi(ode: ExplicitOde, ident: str, folder: Path) -> list[Path]:
-    """Generate ``model_casadi.c``/``.h`` with functions ``<ident>_rhs/_ode/_fwd/_start``."""
+    """Generate ``model_casadi.c``/``.h`` with functions ``<ident>_rhs/_ode/_fwd/_start``
+    and the time split ``<ident>_tq/_rhsq/_odeq`` (:func:`time_split`)."""
     cg = ca.CodeGenerator("model_casadi.c", {"with_header": True, "with_export": False})
     for fun in ode.functions(prefix=f"{ident}_").values():
+        cg.add(fun)
+    for fun in time_split(ode, prefix=f"{ident}_"):
         cg.add(fun)
     cg.generate(str(folder) + "/")
     return [folder / "model_casadi.c", folder / "model_casadi.h"]
@@ -108,6 +133,8 @@ def write_model_header(ode: ExplicitOde, spec: FmuSpec, guid: str, folder: Path)
         f'#define VCO_GUID "{guid}"\n',
         f"#define VCO_NX {nx}\n#define VCO_NU {nu}\n#define VCO_NZ {nz}\n",
         f"#define VCO_NP {npar}\n#define VCO_NPC {npc}\n",
+        "/* size of the time part q = g(t, p) of der(x) (time_split in codegen.py) */\n",
+        f"#define VCO_NQ {time_split(ode)[0].numel_out(0)}\n",
         f"#define VCO_NI {len(ode.integer_constants)}\n",
         f"#define VCO_NB {len(ode.boolean_constants)}\n",
         "/* largest internal RK4 step of fmi2DoStep [s] (VCO_STEPPING_EXACT 0) */\n",
@@ -115,7 +142,7 @@ def write_model_header(ode: ExplicitOde, spec: FmuSpec, guid: str, folder: Path)
         "/* 1: fmi2DoStep by the exact discretisation of the LTI model (exact_step.h) */\n",
         f"#define VCO_STEPPING_EXACT {int(spec.stepping == 'exact')}\n\n",
     ]
-    for key in ("rhs", "ode", "fwd", "start"):
+    for key in ("rhs", "ode", "fwd", "start", "tq", "rhsq", "odeq"):
         lines.append(f"#define VCO_{key.upper()} {ident}_{key}\n")
         lines.append(f"#define VCO_{key.upper()}_WORK {ident}_{key}_work\n")
     lines.append("\n")

@@ -1,10 +1,24 @@
 /*
  * vco_core.c - the model core shared by the FMI 2 and FMI 3 wrappers (see vco_core.h).
+ *
+ * Unity build: the generated CasADi code is compiled in this translation unit, so the
+ * compiler inlines the RK4 stage function (its argument arrays, null checks and call)
+ * into the substep loop (VCO_FLATTEN; build.py compiles -O3, no -ffast-math and no
+ * -march, so the arithmetic is IEEE double as written, with no FMA contraction).
+ * model_casadi.c is therefore not compiled on its own.
  */
 #include <math.h>
 #include <string.h>
 
 #include "vco_core.h"
+#include "model_casadi.c"
+
+/* Inline every call in the function (the generated model code), where the compiler can. */
+#if defined(__GNUC__)
+#define VCO_FLATTEN __attribute__((flatten))
+#else
+#define VCO_FLATTEN
+#endif
 
 /* ---- CasADi calls ------------------------------------------------------------------- */
 
@@ -24,6 +38,9 @@ int vco_core_alloc(VcoCore *core, VcoAlloc alloc, void *env) {
     work_size(VCO_ODE_WORK, sz);
     work_size(VCO_FWD_WORK, sz);
     work_size(VCO_START_WORK, sz);
+    work_size(VCO_TQ_WORK, sz);
+    work_size(VCO_RHSQ_WORK, sz);
+    work_size(VCO_ODEQ_WORK, sz);
     core->arg = (const casadi_real **)alloc(env, (size_t)sz[0], sizeof(casadi_real *));
     core->res = (casadi_real **)alloc(env, (size_t)sz[1], sizeof(casadi_real *));
     core->iw = (casadi_int *)alloc(env, (size_t)sz[2], sizeof(casadi_int));
@@ -66,17 +83,45 @@ int vco_directional(VcoCore *core, const double *dx, const double *du, double *d
     return eval_fwd(core, core->s.r + OFF_X, core->s.r + OFF_U, dx, du, dxdot, dz);
 }
 
+/* ---- the time part q = g(t, p) (codegen.time_split) ---------------------------------- */
+
+/* Same bits (so +0 and -0 differ): a cached q serves only the time it was made for. */
+static int same_time(double a, double b) { return memcmp(&a, &b, sizeof a) == 0; }
+
+/* q(t): from the cache when it holds t, else evaluated into the oldest slot. The
+ * pointer stays valid for the next VCO_NTQ - 1 evaluations. */
+static const double *time_part(VcoCore *core, const double *p, double t) {
+    TimePartCache *c = &core->tq;
+    const casadi_real *arg[2];
+    casadi_real *res[1];
+    int k;
+    for (k = 0; k < c->count; k++)
+        if (same_time(c->t[k], t)) return c->q[k];
+    k = c->next;
+    c->t[k] = t;
+    arg[0] = &c->t[k];
+    arg[1] = p;
+    res[0] = c->q[k];
+    VCO_TQ(arg, res, core->iw, core->w, 0);
+    c->next = (k + 1) % VCO_NTQ;
+    if (c->count < VCO_NTQ) c->count++;
+    return c->q[k];
+}
+
 int vco_update(VcoCore *core) {
     double *r = core->s.r;
+    const casadi_real *arg[5];
+    casadi_real *res[3];
     if (!core->s.dirty) return 0;
-    core->arg[0] = &core->s.time;
-    core->arg[1] = r + OFF_X;
-    core->arg[2] = r + OFF_U;
-    core->arg[3] = r + OFF_P;
-    core->res[0] = r + OFF_DX;
-    core->res[1] = r + OFF_Z;
-    core->res[2] = r + OFF_PC;
-    if (VCO_ODE(core->arg, core->res, core->iw, core->w, 0)) return 1;
+    arg[4] = time_part(core, r + OFF_P, core->s.time);
+    arg[0] = &core->s.time;
+    arg[1] = r + OFF_X;
+    arg[2] = r + OFF_U;
+    arg[3] = r + OFF_P;
+    res[0] = r + OFF_DX;
+    res[1] = r + OFF_Z;
+    res[2] = r + OFF_PC;
+    if (VCO_ODEQ(arg, res, core->iw, core->w, 0)) return 1;
     core->s.dirty = 0;
     return 0;
 }
@@ -97,7 +142,7 @@ void vco_set_defaults(VcoCore *core) {
     memcpy(core->s.r, VCO_REAL_START, sizeof(double) * VCO_NR);
     core->s.dirty = 1;
     core->s.mode = MODE_INSTANTIATED;
-    vco_invalidate_maps(core);
+    vco_invalidate_caches(core);
     vco_apply_state_starts(core);
 }
 
@@ -152,7 +197,7 @@ static const double *step_map(VcoCore *core, double h, int *status) {
     return c->map[k];
 }
 
-void vco_invalidate_maps(VcoCore *core) {
+static void invalidate_maps(VcoCore *core) {
     core->maps.count = 0;
     core->maps.next = 0;
 }
@@ -174,35 +219,80 @@ static int advance(VcoCore *core, double t0, double h) {
     return 0;
 }
 #else
-void vco_invalidate_maps(VcoCore *core) { (void)core; }
+static void invalidate_maps(VcoCore *core) { (void)core; }
 
-/* x(t0 + h) by classical RK4 in ceil(h / VCO_MAX_STEP) equal substeps. */
-static int advance(VcoCore *core, double t0, double h) {
-    double *x = core->s.r + OFF_X, *u0 = core->s.r + OFF_U, *udot = core->s.udot, dt;
+/* What an RK4 stage needs of its time tj: the inputs u(tj) and the time part q(tj). */
+typedef struct {
+    double t;
+    double u[AT_LEAST_1(VCO_NU)];
+    const double *q; /* in the TimePartCache */
+} StageTime;
+
+static void stage_time(VcoCore *core, const double *p, double t0, double tj, StageTime *st) {
+    int i;
+    st->t = tj;
+    for (i = 0; i < VCO_NU; i++) st->u[i] = core->s.r[OFF_U + i] + core->s.udot[i] * (tj - t0);
+    st->q = time_part(core, p, tj);
+}
+
+/* der(x) at stage time st for state x: f(t, x, u, p, q), inlined (unity build). */
+static int stage_rhs(const VcoCore *core, const double *p, const StageTime *st,
+                     const double *x, double *xdot) {
+    const casadi_real *arg[5];
+    casadi_real *res[1];
+    arg[0] = &st->t;
+    arg[1] = x;
+    arg[2] = st->u;
+    arg[3] = p;
+    arg[4] = st->q;
+    res[0] = xdot;
+    return VCO_RHSQ(arg, res, core->iw, core->w, 0);
+}
+
+/* x(t0 + h) by classical RK4 in n = ceil(h / VCO_MAX_STEP) equal substeps. The stage
+ * times of a substep are ts, ts + dt/2 (stages 2 and 3) and ts + dt; each one's inputs
+ * and time part are computed once, and the time part is reused wherever ts + dt is the
+ * next substep's ts (or the step's end time, for the outputs and the next step).
+ * Arithmetic and operation order are those of the textbook loop (xt = x + (c dt) k,
+ * x += dt/6 (k1 + 2 k2 + 2 k3 + k4)), so the results are the same bits. */
+VCO_FLATTEN static int advance(VcoCore *core, double t0, double h) {
+    double x[AT_LEAST_1(VCO_NX)], p[AT_LEAST_1(VCO_NP)], xt[AT_LEAST_1(VCO_NX)];
+    double k[4][AT_LEAST_1(VCO_NX)], dt, half, whole;
+    StageTime start, mid, end;
     long n = (long)ceil(h / VCO_MAX_STEP - 1e-9), s;
-    int i, j;
+    int i, status = 0;
     if (n < 1) n = 1;
     dt = h / (double)n;
+    half = 0.5 * dt;
+    whole = 1.0 * dt;
+    memcpy(x, core->s.r + OFF_X, sizeof(double) * VCO_NX);
+    memcpy(p, core->s.r + OFF_P, sizeof(double) * VCO_NP);
     for (s = 0; s < n; s++) {
         double ts = t0 + (double)s * dt;
-        double off[4] = {0.0, 0.5, 0.5, 1.0};
-        for (j = 0; j < 4; j++) {
-            const double *xs = x;
-            double tj = ts + off[j] * dt;
-            if (j > 0) {
-                for (i = 0; i < VCO_NX; i++) core->xt[i] = x[i] + off[j] * dt * core->k[j - 1][i];
-                xs = core->xt;
-            }
-            for (i = 0; i < VCO_NU; i++) core->ut[i] = u0[i] + udot[i] * (tj - t0);
-            if (eval_rhs(core, tj, xs, core->ut, core->k[j])) return 1;
-        }
+        stage_time(core, p, t0, ts + 0.0 * dt, &start);
+        stage_time(core, p, t0, ts + half, &mid);
+        stage_time(core, p, t0, ts + whole, &end);
+        status |= stage_rhs(core, p, &start, x, k[0]);
+        for (i = 0; i < VCO_NX; i++) xt[i] = x[i] + half * k[0][i];
+        status |= stage_rhs(core, p, &mid, xt, k[1]);
+        for (i = 0; i < VCO_NX; i++) xt[i] = x[i] + half * k[1][i];
+        status |= stage_rhs(core, p, &mid, xt, k[2]);
+        for (i = 0; i < VCO_NX; i++) xt[i] = x[i] + whole * k[2][i];
+        status |= stage_rhs(core, p, &end, xt, k[3]);
+        if (status) break;
         for (i = 0; i < VCO_NX; i++)
-            x[i] += dt / 6.0 * (core->k[0][i] + 2.0 * core->k[1][i] + 2.0 * core->k[2][i] +
-                                core->k[3][i]);
+            x[i] += dt / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
     }
-    return 0;
+    memcpy(core->s.r + OFF_X, x, sizeof(double) * VCO_NX);
+    return status ? 1 : 0;
 }
 #endif
+
+void vco_invalidate_caches(VcoCore *core) {
+    core->tq.count = 0;
+    core->tq.next = 0;
+    invalidate_maps(core);
+}
 
 int vco_do_step(VcoCore *core, double t0, double h, int *bad_state) {
     double *x = core->s.r + OFF_X, *u0 = core->s.r + OFF_U, *udot = core->s.udot;

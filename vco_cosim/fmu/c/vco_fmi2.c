@@ -159,7 +159,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     if (inst->core.s.mode != MODE_INITIALIZATION)
         return fail(inst, "fmi2ExitInitializationMode", "not in initialization mode");
     vco_apply_state_starts(&inst->core);
-    vco_invalidate_maps(&inst->core); /* parameters are fixed from here on */
+    vco_invalidate_caches(&inst->core); /* parameters are fixed from here on */
     if (vco_update(&inst->core)) return fail(inst, "fmi2ExitInitializationMode", "evaluation failed");
     inst->core.s.mode = MODE_RUNNING;
     return fmi2OK;
@@ -224,7 +224,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
             if (!before_init)
                 return fail(inst, "fmi2SetReal",
                             "parameter (value reference %u) is fixed after initialization", v);
-            vco_invalidate_maps(&inst->core);
+            vco_invalidate_caches(&inst->core);
         } else {
             return fail(inst, "fmi2SetReal", "value reference %u is not settable", v);
         }
@@ -312,7 +312,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     Instance *inst = (Instance *)c;
     if (inst == NULL || FMUstate == NULL) return fmi2Error;
     inst->core.s = *(const Snapshot *)FMUstate;
-    vco_invalidate_maps(&inst->core); /* the snapshot may hold other parameter values */
+    vco_invalidate_caches(&inst->core); /* the snapshot may hold other parameter values */
     return fmi2OK;
 }
 

@@ -180,7 +180,7 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     if (inst->core.s.mode != MODE_INITIALIZATION)
         return fail(inst, "fmi3ExitInitializationMode", "not in initialization mode");
     vco_apply_state_starts(&inst->core);
-    vco_invalidate_maps(&inst->core); /* parameters are fixed from here on */
+    vco_invalidate_caches(&inst->core); /* parameters are fixed from here on */
     if (vco_update(&inst->core))
         return fail(inst, "fmi3ExitInitializationMode", "evaluation failed");
     inst->core.s.mode = MODE_RUNNING;
@@ -258,7 +258,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
             if (!before_init)
                 return fail(inst, "fmi3SetFloat64",
                             "parameter (value reference %u) is fixed after initialization", v);
-            vco_invalidate_maps(&inst->core);
+            vco_invalidate_caches(&inst->core);
         } else if (!(v >= OFF_U && v < OFF_Z)) {
             return fail(inst, "fmi3SetFloat64", "value reference %u is not settable", v);
         }
@@ -463,7 +463,7 @@ fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
     Instance *inst = (Instance *)instance;
     if (inst == NULL || FMUState == NULL) return fmi3Error;
     inst->core.s = *(const Snapshot *)FMUState;
-    vco_invalidate_maps(&inst->core); /* the snapshot may hold other parameter values */
+    vco_invalidate_caches(&inst->core); /* the snapshot may hold other parameter values */
     return fmi3OK;
 }
 
