@@ -88,15 +88,18 @@ int vco_directional(VcoCore *core, const double *dx, const double *du, double *d
 /* Same bits (so +0 and -0 differ): a cached q serves only the time it was made for. */
 static int same_time(double a, double b) { return memcmp(&a, &b, sizeof a) == 0; }
 
-/* q(t): from the cache when it holds t, else evaluated into the oldest slot. The
- * pointer stays valid for the next VCO_NTQ - 1 evaluations. */
+/* q(t): from the cache when one of its two latest times is t (the hits that occur: a
+ * substep's last stage time is the next one's first, or the step's end time), else
+ * evaluated into the oldest slot. The pointer stays valid for the next VCO_NTQ - 1
+ * evaluations. */
 static const double *time_part(VcoCore *core, const double *p, double t) {
     TimePartCache *c = &core->tq;
     const casadi_real *arg[2];
     casadi_real *res[1];
-    int k;
-    for (k = 0; k < c->count; k++)
-        if (same_time(c->t[k], t)) return c->q[k];
+    int k = (c->next + VCO_NTQ - 1) % VCO_NTQ, j = (c->next + VCO_NTQ - 2) % VCO_NTQ;
+    if (VCO_NQ == 0) return c->q[0];
+    if (c->count > 0 && same_time(c->t[k], t)) return c->q[k];
+    if (c->count > 1 && same_time(c->t[j], t)) return c->q[j];
     k = c->next;
     c->t[k] = t;
     arg[0] = &c->t[k];
