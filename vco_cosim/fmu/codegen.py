@@ -133,7 +133,7 @@ def write_model_header(ode: ExplicitOde, spec: FmuSpec, guid: str, folder: Path)
         f'#define VCO_GUID "{guid}"\n',
         f"#define VCO_NX {nx}\n#define VCO_NU {nu}\n#define VCO_NZ {nz}\n",
         f"#define VCO_NP {npar}\n#define VCO_NPC {npc}\n",
-        "/* size of the time part q = g(t, p) of der(x) (time_split in codegen.py) */\n",
+        "/* size of the time part q = g(t, p) of der(x), z, pc (codegen.time_split) */\n",
         f"#define VCO_NQ {time_split(ode)[0].numel_out(0)}\n",
         f"#define VCO_NI {len(ode.integer_constants)}\n",
         f"#define VCO_NB {len(ode.boolean_constants)}\n",
