@@ -385,3 +385,16 @@ def test_the_lean_gain_is_refined_when_not_accepted_as_it_is(rco_loss, monkeypat
     psi = np.array([1.2, 0.9, 1.1, 1.0, 0.7])
     np.testing.assert_array_equal(rco_loss.designer.gain(psi, refine=False),
                                   rco_loss.designer.gain(psi))  # fmt: skip
+
+
+@pytest.mark.parametrize("can_fork", [True, False])
+def test_trials_in_forked_or_spawned_workers_are_the_serial_trials(rco_loss, monkeypatch, can_fork):
+    """The pool forks where no other thread runs and spawns otherwise: the same histories
+    as one process, in trial order."""
+    import vco_cosim.forked
+
+    monkeypatch.setattr(vco_cosim.forked, "can_fork", lambda: can_fork)
+    settings = TuningSettings(iterations=6, eval_every=3)
+    serial = tune(rco_loss, settings, trials=3, workers=1, seed=5)
+    pooled = tune(rco_loss, settings, trials=3, workers=2, seed=5)
+    pd.testing.assert_frame_equal(pooled.history, serial.history)

@@ -38,7 +38,6 @@ from vco_cosim.control.base import DiscreteStateSpaceController
 from vco_cosim.control.kalman import DEFAULT_NOISE_RATIO, kalman_gain
 from vco_cosim.control.lqr import Compensator, discretize, lqg_compensator, lqr_gain
 from vco_cosim.errors import ConfigError, DesignError, plain
-from vco_cosim.report.plots import save_png
 from vco_cosim.tomlfile import read_toml
 from vco_cosim.tuning.exact_loss import finite_horizon_expected_loss
 from vco_cosim.tuning.fast_loss import closed_loop_losses
@@ -632,7 +631,10 @@ def _bar(total: int, enabled: bool) -> Any:
         return None
     from tqdm import tqdm
 
-    return _Bar(tqdm(total=total, unit="it", desc="SPSA tuning", mininterval=0.5))
+    class _NoMonitor(tqdm):  # type: ignore[misc]
+        monitor_interval = 0  # no monitor thread, so the trials' workers can be forked
+
+    return _Bar(_NoMonitor(total=total, unit="it", desc="SPSA tuning", mininterval=0.5))
 
 
 class _Bar:
@@ -649,14 +651,17 @@ class _Bar:
 
 
 def _parallel(loss, settings, trials, workers, seed, paths, bar) -> list[pd.DataFrame]:
-    """Trials in spawned processes (single-threaded BLAS), progress through a queue."""
+    """Trials in worker processes (single-threaded BLAS), progress through a queue. Forked
+    where no other thread runs (a worker starts with this process's modules: ~1 s less per
+    worker than spawning one that imports them again), else spawned."""
     import multiprocessing as mp
     import queue as queue_mod
     from concurrent.futures import ProcessPoolExecutor
 
+    from vco_cosim.forked import can_fork
     from vco_cosim.outputs import children_ignore_ctrl_c
 
-    ctx = mp.get_context("spawn")
+    ctx = mp.get_context("fork" if can_fork() else "spawn")
     with children_ignore_ctrl_c():  # Ctrl-C: this process sets `stop`, the trials end
         manager = ctx.Manager()
     q = manager.Queue() if bar is not None else None
@@ -707,6 +712,8 @@ def _drain(q: Any, bar: Any, queue_mod: Any, timeout: float) -> None:
 def plot_history(history: pd.DataFrame, path: Path, title: str = "") -> Path:
     """Fig. 4.3: q1..q4, r and J against the iteration, mean over trials with min-max band."""
     from matplotlib.figure import Figure
+
+    from vco_cosim.report.plots import save_png
 
     fig = Figure(figsize=(11, 6.5))
     axes = fig.subplots(2, 3).ravel()
