@@ -398,3 +398,27 @@ def test_trials_in_forked_or_spawned_workers_are_the_serial_trials(rco_loss, mon
     serial = tune(rco_loss, settings, trials=3, workers=1, seed=5)
     pooled = tune(rco_loss, settings, trials=3, workers=2, seed=5)
     pd.testing.assert_frame_equal(pooled.history, serial.history)
+
+
+def test_trials_of_an_fmu_loss_are_never_forked(rco_loss, monkeypatch):
+    """An FMU (maybe a foreign one with threads of its own) is opened only in a fresh
+    process: an "fmu" loss spawns its workers even where forking is possible."""
+    import multiprocessing
+
+    import vco_cosim.forked
+
+    asked = []
+
+    class Chosen(Exception):
+        pass
+
+    def get_context(method):
+        asked.append(method)
+        raise Chosen
+
+    monkeypatch.setattr(vco_cosim.forked, "can_fork", lambda: True)
+    monkeypatch.setattr(multiprocessing, "get_context", get_context)
+    for loss in (rco_loss, replace(rco_loss, mode="fmu")):
+        with pytest.raises(Chosen):
+            tune(loss, TuningSettings(iterations=2), trials=2, workers=2)
+    assert asked == ["fork", "spawn"]

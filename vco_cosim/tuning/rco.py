@@ -652,8 +652,10 @@ class _Bar:
 
 def _parallel(loss, settings, trials, workers, seed, paths, bar) -> list[pd.DataFrame]:
     """Trials in worker processes (single-threaded BLAS), progress through a queue. Forked
-    where no other thread runs (a worker starts with this process's modules: ~1 s less per
-    worker than spawning one that imports them again), else spawned."""
+    where no other thread runs and the loss opens no FMU (a worker starts with this
+    process's modules: ~1 s less per worker than spawning one that imports them again; an
+    FMU, maybe a foreign one with threads of its own, is only ever opened in a fresh
+    process), else spawned."""
     import multiprocessing as mp
     import queue as queue_mod
     from concurrent.futures import ProcessPoolExecutor
@@ -661,7 +663,8 @@ def _parallel(loss, settings, trials, workers, seed, paths, bar) -> list[pd.Data
     from vco_cosim.forked import can_fork
     from vco_cosim.outputs import children_ignore_ctrl_c
 
-    ctx = mp.get_context("fork" if can_fork() else "spawn")
+    forkable = can_fork() and getattr(loss, "mode", "simulated") != "fmu"
+    ctx = mp.get_context("fork" if forkable else "spawn")
     with children_ignore_ctrl_c():  # Ctrl-C: this process sets `stop`, the trials end
         manager = ctx.Manager()
     q = manager.Queue() if bar is not None else None
