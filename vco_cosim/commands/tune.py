@@ -135,7 +135,9 @@ def build_loss(config: Path, settings: Any, check: bool = True) -> Any:
         designer = designer_from_config(cfg, nominal)
         return RcoLoss(designer, par, None, "fmu", settings.duration, config_path=str(config)), None
     lin = LinearRig.from_config(cfg)
-    designer = designer_from_config(cfg, lin.actuator_nominal)
+    # the SPSA points by the lean design (same acceptance test, ~2x cheaper); the tuned
+    # controller and its check by the full one
+    designer = designer_from_config(cfg, lin.actuator_nominal, lean=settings.loss == "simulated")
     if check:
         ctrl = designer.controller(par.to_psi(settings.theta0()))
         dev = check_against_master(cfg, lin, ctrl)

@@ -202,9 +202,15 @@ class RcoLoss:
     def psi(self, theta: np.ndarray) -> np.ndarray:
         return self.parametrization.to_psi(theta)
 
+    def design(self, theta: np.ndarray) -> Any:
+        """The controller at θ as this loss closes it: the loop matrices for the linear rig
+        (lean where the designer is), a controller block for the FMU co-simulation."""
+        psi = self.psi(theta)
+        return self.designer.controller(psi) if self.mode == "fmu" else self.designer.loop(psi)
+
     def __call__(self, theta: np.ndarray, seed: int) -> float:
         try:
-            ctrl = self.designer.loop(self.psi(theta))
+            ctrl = self.design(theta)
         except DesignError:
             return math.inf
         return self.of_controller(ctrl, seed)
@@ -225,7 +231,7 @@ class RcoLoss:
         ctrls: dict[int, Any] = {}
         for i, theta in enumerate(thetas):
             with contextlib.suppress(DesignError):
-                ctrls[i] = self.designer.loop(self.psi(theta))
+                ctrls[i] = self.design(theta)
         values = dict.fromkeys(range(len(thetas)), math.inf)
         if self.mode == "simulated" and 1 <= len(ctrls) <= 2:
             assert self.lin is not None
