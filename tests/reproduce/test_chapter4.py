@@ -91,11 +91,13 @@ def test_table_4_4_quick_tuned_is_the_best_trial(quick):
 
 @pytest.fixture(scope="module")
 def full_length(tmp_path_factory):
-    """4 trials of the full 1500 iterations (the tables use 16), then Table 4.4 from them."""
+    """4 trials of the full 1500 iterations (the tables use 16), then Table 4.4 from them:
+    run in the same folder, table4.4 takes the tuning result table4.3 left there (its own
+    folder's cache, same key), so the suite tunes once."""
     base = tmp_path_factory.mktemp("ch4_full")
     opts = {"trials": 4, "workers": 2}
-    t43 = run_reproduction("table4.3", base / "table4.3", opts)
-    t44 = run_reproduction("table4.4", base / "table4.4", opts)  # tunes again, the same
+    t43 = run_reproduction("table4.3", base, opts)
+    t44 = run_reproduction("table4.4", base, opts)
     return t43, t44
 
 
