@@ -65,3 +65,12 @@ class ControllerFmu:
     def close(self) -> None:
         self.fmu.terminate()
         self.fmu.freeInstance()
+
+
+def run_controller_fmu(path: Path, unzip_root: Path, ys: Sequence[float], ts: float) -> np.ndarray:
+    """u_k of a fresh instance of the FMU at ``path`` for y_k (ControllerFmu.run), closed after."""
+    fmu = ControllerFmu(path, unzip_root)
+    try:
+        return fmu.run(ys, ts)
+    finally:
+        fmu.close()

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
-from fmu_driver import ControllerFmu
+from fmu_driver import ControllerFmu, run_controller_fmu
 
 from vco_cosim.control.base import DiscreteStateSpaceController, NoController
 from vco_cosim.control.design import design_controller
@@ -66,11 +66,7 @@ def test_fmu_equals_the_block(tmp_path, name, fmi):
     path = _write(tmp_path, controller, fmi)
     assert validate_fmu(str(path)) == []
     ys = _acceleration(N_STEPS)
-    fmu = ControllerFmu(path, tmp_path)
-    try:
-        got = fmu.run(ys, TS)
-    finally:
-        fmu.close()
+    got = run_controller_fmu(path, tmp_path, ys, TS)
     want = _reference(controller, ys)
     scale = max(np.linalg.norm(want), np.finfo(float).tiny)
     assert np.linalg.norm(got - want) <= RTOL * scale

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from export_helpers import write_rig
-from fmu_driver import ControllerFmu
+from fmu_driver import run_controller_fmu
 
 from vco_cosim.cli import main
 from vco_cosim.cosim.config import load_config
@@ -64,11 +64,7 @@ def test_design_then_export_fmu_equals_the_block(tmp_path, kind, fmi):
     fmu_path = tmp_path / f"ctl{fmi}.fmu"
     assert main(["export", str(doc), "--fmu", str(fmu_path), "--fmi", fmi]) == 0
     ys = _acceleration(N_STEPS)
-    fmu = ControllerFmu(fmu_path, tmp_path)
-    try:
-        got = fmu.run(ys, TS)
-    finally:
-        fmu.close()
+    got = run_controller_fmu(fmu_path, tmp_path, ys, TS)
     _assert_close(got, _reference(cfg, ys))
 
 
