@@ -112,3 +112,18 @@ def load_kernel(source: Path, stem: str, optimisation: str = "-O2") -> ctypes.CD
     finally:
         staged.unlink(missing_ok=True)
     return lib
+
+
+def kernel_function(
+    source: Path, stem: str, name: str, argtypes: list, optimisation: str = "-O2"
+) -> ctypes._CFuncPtr | None:
+    """The C function ``name`` (int result, ``argtypes``) of the kernel ``source``, or None
+    when it cannot be built or loaded (the caller then takes its non-compiled path)."""
+    try:
+        lib = load_kernel(source, stem, optimisation)
+    except OSError:
+        return None
+    fn = getattr(lib, name)
+    fn.restype = ctypes.c_int
+    fn.argtypes = argtypes
+    return fn

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from vco_cosim.ckernel import load_kernel
+from vco_cosim.ckernel import kernel_function
 from vco_cosim.tuning.linear_rig import OUTPUTS, LinearRig, simulate_linear
 
 SOURCE = Path(__file__).with_name("c") / "dss_loop.c"
@@ -38,29 +38,16 @@ LOSS_ROWS = [OUTPUTS.index(c) for c in ("acceleration_true", "acceleration", "co
 @cache
 def _kernel() -> Any | None:
     """The compiled dss_loop, or None (then :func:`simulate_linear` runs instead)."""
-    try:
-        lib = load_kernel(SOURCE, "dss_loop", "-O3")
-    except OSError:
-        return None
-    fn = lib.dss_loop
-    fn.restype = c_int
-    fn.argtypes = [c_long] * 3 + [_PD] * 8 + [c_double, c_long, POINTER(c_long)]
-    return fn
+    args = [c_long] * 3 + [_PD] * 8 + [c_double, c_long, POINTER(c_long)]
+    return kernel_function(SOURCE, "dss_loop", "dss_loop", args, "-O3")
 
 
 @cache
 def _loss_kernel() -> Any | None:
     """The compiled dss_loss (the loss sums of one or two loops), or None."""
-    try:
-        lib = load_kernel(SOURCE, "dss_loop", "-O3")
-    except OSError:
-        return None
-    fn = lib.dss_loss
-    fn.restype = c_int
-    _PP = POINTER(_PD)
-    fn.argtypes = [c_long] * 4 + [_PP] * 3 + [_PD] * 2 + [c_double, _PD, POINTER(c_long)]
-    fn.argtypes += [POINTER(c_int), c_long]
-    return fn
+    pp = POINTER(_PD)
+    args = [c_long] * 4 + [pp] * 3 + [_PD] * 2 + [c_double, _PD, POINTER(c_long)]
+    return kernel_function(SOURCE, "dss_loop", "dss_loss", [*args, POINTER(c_int), c_long], "-O3")
 
 
 class _LastSignals:

@@ -33,7 +33,7 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
-from ctypes import POINTER, c_double, c_int, c_long
+from ctypes import POINTER, c_double, c_long
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from vco_cosim.analysis.frf import foh_discretize
-from vco_cosim.ckernel import load_kernel
+from vco_cosim.ckernel import kernel_function
 from vco_cosim.errors import SimulationError
 
 SOURCE = Path(__file__).with_name("c") / "dss.c"
@@ -91,14 +91,8 @@ def limit_blas_threads(n: int = 1) -> bool:
 @cache
 def _kernel() -> Any | None:
     """The compiled dss_run, or None (then a numpy loop runs instead)."""
-    try:
-        lib = load_kernel(SOURCE, "dss", "-O3")
-    except OSError:
-        return None
-    fn = lib.dss_run
-    fn.restype = c_int
-    fn.argtypes = [c_long] * 4 + [_PD] * 7 + [c_double, c_long, POINTER(c_long)]
-    return fn
+    args = [c_long] * 4 + [_PD] * 7 + [c_double, c_long, POINTER(c_long)]
+    return kernel_function(SOURCE, "dss", "dss_run", args, "-O3")
 
 
 def _c(a: np.ndarray) -> np.ndarray:
