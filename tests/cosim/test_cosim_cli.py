@@ -186,9 +186,13 @@ def test_examples_run(fmus, tmp_path, name) -> None:
 
 
 def test_adaptive_run_writes_its_theta_history(fmus, tmp_path) -> None:
+    # a fresh interpreter, as a user runs it: the worker has not imported pandas, so the
+    # tables must be written all the same (they once were skipped when pandas went lazy)
     out = tmp_path / "adaptive"
     cfg = ROOT / "examples" / "s2_adaptive.toml"
-    assert main(["run", str(cfg), "--out", str(out), "--no-plots"]) == 0
+    cmd = [sys.executable, "-m", "vco_cosim", "run", str(cfg), "--out", str(out), "--no-plots"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
     hist = pd.read_csv(out / "adaptation_history.csv")
     evals = pd.read_csv(out / "adaptation_evaluations.csv")
     assert len(hist) == 40000 // 2000 and len(evals) == 40000 // 1000

@@ -127,13 +127,17 @@ def record_run(
     )  # fmt: skip
 
 
+def _is_frame(table: Any) -> bool:
+    pd = sys.modules.get("pandas")  # a table's maker imported it: no import here
+    return pd is not None and isinstance(table, pd.DataFrame)
+
+
 def _record_adaptation(result: SimulationResult, controller: Any) -> None:
     """An online-tuned controller's records (θ per SPSA iteration, L̂ per evaluation
     (5.7)) become tables of the result, its final θ a figure of the summary."""
-    pd = sys.modules.get("pandas")  # a controller made its tables with it, if it has any
     for name in ("history", "evaluations"):
-        table = getattr(controller, name, None)
-        if pd is not None and isinstance(table, pd.DataFrame):
+        table = getattr(controller, name, None)  # made with pandas, imported when read
+        if table is not None and _is_frame(table):
             result.tables[f"adaptation_{name}"] = table
     theta = getattr(controller, "theta", None)
     if theta is not None and result.tables:
