@@ -8,6 +8,11 @@ controller (``adaptive-lqr``) also ``adaptation_history.csv`` (θ_k, Δ_k, L̂±
 SPSA iteration), ``adaptation_evaluations.csv`` (L̂ (5.7) per m-sample evaluation),
 ``theta.png`` and the final θ in the summary.
 
+``--controller FILE`` runs a controller.json of `vco-cosim design` instead of designing one:
+a state-space block, or an smc / adaptive-lqr law stored as its kernel parameters, which
+runs in the C kernel (:mod:`vco_cosim.control.kernel_block`; such a law has no Python
+history, so an adaptive-lqr file writes no adaptation tables).
+
 The record is streamed to its file while the run goes (memory does not grow with the
 duration), into a temporary folder beside DIR that is renamed into place at the end, so an
 error, Ctrl-C or SIGTERM never leaves a half-written DIR; DIR is checked before the run
@@ -253,13 +258,24 @@ def write_results(
     return recorded
 
 
+def load_run_controller(path: Path) -> Any:
+    """The controller of a controller.json: its state-space block, or for smc and
+    adaptive-lqr (stored as kernel parameters) a block that runs the C kernel."""
+    from vco_cosim.export.stored import StoredKernel, load_exportable
+
+    controller = load_exportable(path)
+    if isinstance(controller, StoredKernel):
+        from vco_cosim.control.kernel_block import KernelBlock
+
+        return KernelBlock(controller)
+    return controller
+
+
 def run(args: argparse.Namespace) -> int:
     cfg = load_run_config(args)
     controller = None
     if args.controller is not None:
-        from vco_cosim.control.base import load_controller
-
-        controller = load_controller(args.controller)
+        controller = load_run_controller(args.controller)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     inputs = [*config_inputs(cfg, args.config), args.controller]
     with output_folder(args.out, NAME, inputs=inputs, overwrite=overwrite_allowed(args)) as tmp:
