@@ -6,6 +6,11 @@ evaluated from the design inputs in well-scaled coordinates); the continuous des
 recorded); the discrete state-space at full precision; gains; closed-loop poles (recorded
 ones, and the design model closed with the discrete controller under the sampled-data
 contract, recomputed); and the peak tables / summaries of result folders.
+
+An smc or adaptive-lqr law (stored as its C kernel's parameters, export/stored.py) has no
+state-space: its report shows the kernel's parameter vector instead, its surface and law
+among the gains, and only the poles its design recorded (a nonlinear law has no linear
+closed loop to recompute).
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import scipy.linalg
 from vco_cosim.analysis.frf import close_loop_sampled
 from vco_cosim.control.base import controller_from_dict
 from vco_cosim.errors import ConfigError, VcoCosimError, plain
+from vco_cosim.export.stored import KERNEL_KINDS, stored_kernel
 from vco_cosim.report.artefacts import artefact_frame
 from vco_cosim.report.tables import Report, Section, Table
 from vco_cosim.tomlfile import file_problem
@@ -58,6 +64,11 @@ def read_controller_document(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: not valid JSON ({exc})") from None
     if not isinstance(doc, dict):
         raise ConfigError(f"{path}: a controller description must be a JSON object")
+    if is_kernel_law(doc):
+        stored_kernel(doc, path)  # ConfigError naming the key
+        if not isinstance(doc.get("design", {}), dict):
+            raise ConfigError(f"{path}: key 'design' must be a JSON object")
+        return doc
     for key in ("kind", "sample_time", "A", "B", "C", "D"):
         if key not in doc:
             raise ConfigError(f"{path}: missing key '{key}'")
@@ -212,12 +223,24 @@ def overview_section(doc: dict[str, Any], source: str) -> Section:
         ("kind", str(doc["kind"])),
         ("sample_time_s", ts),
         ("sample_rate_hz", 1.0 / ts),
-        ("order", len(doc["A"])),
+        _order_row(doc),
         ("method", design.get("method", "(not recorded)")),
     ]
     return Section(
         "overview", "Overview", [Table("overview", "Controller", _kv(rows, ["item", "value"]))]
     )
+
+
+def _order_row(doc: dict[str, Any]) -> tuple[str, Any]:
+    if is_kernel_law(doc):
+        return ("law", f"nonlinear, {len(doc['kernel']['params'])} C-kernel parameter words")
+    return ("order", len(doc["A"]))
+
+
+def is_kernel_law(doc: dict[str, Any]) -> bool:
+    """An smc / adaptive-lqr law stored as its kernel's parameter vector (a file of such a
+    kind that carries A, B, C, D is read as a state-space block)."""
+    return doc.get("kind") in KERNEL_KINDS and "A" not in doc
 
 
 def inputs_section(design: dict[str, Any], models: tuple) -> Section:
@@ -336,6 +359,17 @@ def state_space_section(doc: dict[str, Any]) -> Section:
     return Section("state_space", "Discrete state-space", tables, [note])
 
 
+def kernel_section(doc: dict[str, Any]) -> Section:
+    """The kernel's parameter vector, word by word (the layout of control/c/vco_ctl.h)."""
+    words = doc["kernel"]["params"]
+    frame = _kv([(i, float(v)) for i, v in enumerate(words)], ["word", "value"])
+    note = (
+        "words 0-2: format version, kind, sample time; then the law's matrices row by row "
+        "as control/c/vco_ctl.h lays them out; every entry at full double precision"
+    )
+    return Section("kernel", "C-kernel parameters", [Table("kernel", "Parameters", frame)], [note])
+
+
 def gains_section(design: dict[str, Any]) -> Section:
     tables = []
     for key, v in design.items():
@@ -372,6 +406,9 @@ def poles_section(doc: dict[str, Any], models: tuple) -> Section:
             continue
         domain = "z" if "discrete" in key else "s"
         tables.append(Table(key, f"{key} (recorded, {domain}-plane)", pole_frame(z, domain, ts)))
+    if is_kernel_law(doc):
+        note = "a nonlinear law: no linear closed loop to recompute; see `vco-cosim run`"
+        return Section("poles", "Closed-loop poles", tables, [note])
     controller = controller_from_dict(doc)
     poles = sampled_design_loop_poles(controller, models[0], models[1])
     radius = float(np.max(np.abs(poles))) if poles.size else 0.0
@@ -442,6 +479,12 @@ def results_section(folders: Sequence[str | Path]) -> Section:
     return section
 
 
+def _law_entries(doc: dict[str, Any]) -> dict[str, Any]:
+    """A kernel law's own top-level entries (smc: the surface S and the law's gains)."""
+    skip = {"kind", "sample_time", "kernel", "design", "A", "B", "C", "D"}
+    return {k: v for k, v in doc.items() if k not in skip} if is_kernel_law(doc) else {}
+
+
 def build_controller_report(path: str | Path, results: Sequence[str | Path] = ()) -> Report:
     """Read controller.json at ``path`` and build every section of its report."""
     doc = read_controller_document(path)
@@ -456,8 +499,8 @@ def build_controller_report(path: str | Path, results: Sequence[str | Path] = ()
         inputs_section(design, models),
         checks_section(models),
         continuous_section(design),
-        state_space_section(doc),
-        gains_section(design),
+        kernel_section(doc) if is_kernel_law(doc) else state_space_section(doc),
+        gains_section(_law_entries(doc) | design),
         poles_section(doc, models),
     ]
     if results:
