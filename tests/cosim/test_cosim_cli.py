@@ -312,13 +312,13 @@ def test_interrupt_during_the_run_leaves_nothing(fmus, tmp_path, capsys, monkeyp
 
     def interrupted(self, k0, k1, arrays):
         calls.append(k0)
-        if len(calls) == 3:
+        if len(calls) == 2:  # the second of two chunks (4000 steps, then 6000)
             raise KeyboardInterrupt
         add(self, k0, k1, arrays)
 
     monkeypatch.setattr(record.RecordStats, "add", interrupted)
     assert main(["run", str(cfg), "--out", str(out), "--format", fmt]) == 130
-    assert len(calls) == 3 and (out / "summary.json").read_text() == before
+    assert len(calls) == 2 and (out / "summary.json").read_text() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "rig.toml"]
 
 

@@ -257,6 +257,27 @@ def test_streamed_record_is_the_in_memory_record(tmp_path) -> None:
         assert s_streamed[key] == s_kept[key], key
 
 
+@pytest.mark.parametrize("to_file", [False, True])
+def test_growing_chunks_give_the_record_and_figures_of_fixed_ones(
+    tmp_path, monkeypatch, to_file: bool
+) -> None:
+    """Chunks that double (4000, 8000, ...) against chunks of 4000: the same record and
+    summary, bit for bit, in memory or streamed to a file."""
+    from vco_cosim.cosim import master
+
+    results = {}
+    for grow in (0.0, float("inf")):
+        monkeypatch.setattr(master, "GROW_BELOW_S", grow)
+        sink = CsvSink(tmp_path / f"{grow}.csv") if to_file else None
+        rig = coupled(disturbance=WHITE)
+        r = simulate(rig, damping_controller(H), duration=1.1, noise_std=0.1, sink=sink)
+        text = (tmp_path / f"{grow}.csv").read_text() if to_file else r.data.to_csv()
+        timing = ("wall_time_s", "real_time_factor", "record_write_s")
+        summary = {k: repr(v) for k, v in r.summary().items() if k not in timing}
+        results[grow] = (text, summary)  # repr: the same bits, and NaN equals NaN
+    assert results[0.0] == results[float("inf")]
+
+
 def test_an_error_in_the_run_aborts_the_sink(tmp_path) -> None:
     rig = coupled(disturbance=SINE)
     rig.structure.fail_at = 0.01

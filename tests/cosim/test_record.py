@@ -157,6 +157,35 @@ def feed_stats(stats: RecordStats, frame: pd.DataFrame, cuts: list[int]) -> None
         stats.add(k0, k1, {c: frame[c].to_numpy()[k0:k1] for c in COLUMNS})
 
 
+def test_rms_in_groups_does_not_depend_on_the_chunking() -> None:
+    """rms_group = 4 intervals: chunks of 4000 rows or of growing multiples of 4000 (the
+    master's) give the same partial sums, so the same RMS bits."""
+    frame = random_frame(41234, seed=5)
+    fixed, grown = (RecordStats(len(frame), H, 1000, rms_group=4) for _ in range(2))
+    feed_stats(fixed, frame, list(range(4000, 41234, 4000)))
+    feed_stats(grown, frame, [4000, 12000, 28000])
+    for c in ("acceleration", "control", "velocity"):
+        assert grown.rms(c) == fixed.rms(c), c
+        np.testing.assert_array_equal(grown.energies(c, partial=True), fixed.energies(c, True))
+
+
+def test_envelope_of_the_kept_record_is_the_streamed_envelope() -> None:
+    """A record kept whole (record=...) gives its envelope when asked: the same bins as
+    one accumulated chunk by chunk."""
+    frame = random_frame(10007, seed=6)
+    frame.loc[5000, "force"] = np.nan
+    columns = {c: frame[c].to_numpy() for c in COLUMNS}
+    streamed = RecordStats(len(frame), H, 1000, bins=100)
+    kept = RecordStats(len(frame), H, 1000, bins=100, record=columns)
+    for stats in (streamed, kept):
+        feed_stats(stats, frame.iloc[:9000], [123, 4000])
+    a, b = streamed.envelope(), kept.envelope()
+    assert a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    np.testing.assert_array_equal(kept.envelope()["force_max"], a["force_max"])  # asked again
+
+
 def test_envelope_holds_min_and_max_of_every_bin() -> None:
     frame = random_frame(10007, seed=3)
     stats = RecordStats(len(frame), H, 1000, bins=100)

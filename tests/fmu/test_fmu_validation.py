@@ -151,6 +151,26 @@ def test_sources_rebuild_with_fmpy(built: Path, tmp_path: Path) -> None:
         np.testing.assert_allclose(a[name], b[name], rtol=1e-12, atol=1e-300)
 
 
+def test_every_c_file_of_the_sources_compiles_into_one_library(tmp_path: Path) -> None:
+    """An importer that compiles every .c in sources/ (not only <SourceFiles>) links: the
+    generated model code, included by vco_core.c, is shipped as a .inc."""
+    import subprocess
+
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not installed")
+    fmu = Path(__file__).resolve().parents[2] / "fmus" / "actuator.fmu"
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(tmp_path)
+    sources = tmp_path / "sources"
+    c_files = sorted(str(p) for p in sources.glob("*.c"))
+    assert len(c_files) >= 3 and not list(sources.glob("model_casadi.c"))
+    lib = tmp_path / "all.so"
+    cmd = ["gcc", "-shared", "-fPIC", "-O1", f"-I{sources}", "-o", str(lib), *c_files, "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert ctypes.CDLL(str(lib)).fmi2DoStep  # the linked library exports the FMI API
+
+
 # ---- SDOF accuracy against the analytic step response -------------------------------------
 
 

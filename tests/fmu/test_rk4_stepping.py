@@ -58,18 +58,19 @@ def _random_point(ode: ExplicitOde, rng: np.random.Generator) -> tuple:
 def test_time_split_extracts_the_time_varying_terms(library_odes) -> None:
     """The masses / stiffness of S2 and S3 go into q; what remains is free of time."""
     for name, ode in library_odes.items():
-        tq, rhsq, odeq = codegen.time_split(ode)
+        tq, rhsq, odeq, zq = codegen.time_split(ode)
         assert tq.numel_out(0) >= 1, name
         assert ca.depends_on(tq(ode.t, ode.p), ode.t), name
         q = ca.SX.sym("q", tq.numel_out(0))
         assert not ca.depends_on(rhsq(ode.t, ode.x, ode.u, ode.p, q), ode.t), name
         assert odeq.n_out() == 3, name
+        assert zq.n_out() == 1 and zq.numel_out(0) == ode.z.numel(), name
 
 
 def test_time_split_gives_the_bits_of_the_unsplit_model(library_odes) -> None:
     rng = np.random.default_rng(7)
     for ode in library_odes.values():
-        tq, rhsq, odeq = codegen.time_split(ode)
+        tq, rhsq, odeq, zq = codegen.time_split(ode)
         fun = ode.functions()
         for _ in range(50):
             t, x, u, p = _random_point(ode, rng)
@@ -79,6 +80,7 @@ def test_time_split_gives_the_bits_of_the_unsplit_model(library_odes) -> None:
             whole = fun["ode"](t, x, u, p)
             for a, b in zip(split, whole, strict=True):
                 _assert_same(np.array(a), np.array(b))
+            _assert_same(np.array(zq(t, x, u, p, q)), np.array(whole[1]))  # z alone
 
 
 def _textbook_rk4(ode: ExplicitOde, x: np.ndarray, u0, du, p, t0: float, h: float):
@@ -165,3 +167,17 @@ def test_time_parts_do_not_outlive_a_reset_or_a_restored_state(open_fmu) -> None
     np.testing.assert_array_equal(_tv2dof_run(fmu, 20, 40), want_slow)
     assert not np.array_equal(want_slow, _tv2dof_run(ref_fast, 20, 40))  # masses matter
     fmu.fmu.freeFMUstate(saved)
+
+
+def test_z_alone_gives_the_bits_of_the_whole_output_update() -> None:
+    """zq (what an output read evaluates, vco_update_z) is odeq's z bit for bit, on the
+    linear models the exact stepping serves too (the actuator's z needs no der(x))."""
+    build = mf.read_build_manifest(modelica_dir() / "build.toml")
+    rng = np.random.default_rng(11)
+    for e in (e for e in build.fmus if e.name in ("actuator", "sdof", "chain2dof")):
+        ode = load_ode(e.name, e.class_name, build.modelica_files())
+        tq, _, odeq, zq = codegen.time_split(ode)
+        for _ in range(50):
+            t, x, u, p = _random_point(ode, rng)
+            q = tq(t, p)
+            _assert_same(np.array(zq(t, x, u, p, q)), np.array(odeq(t, x, u, p, q)[1]))

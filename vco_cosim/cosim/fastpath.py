@@ -60,7 +60,8 @@ class CSlave(ctypes.Structure):
 
 
 class CRecord(ctypes.Structure):
-    _fields_ = [(name, _PD) for name in RECORD_SIGNALS]
+    #: double * in C; void * here, so that an address fills it without a ctypes cast
+    _fields_ = [(name, c_void_p) for name in RECORD_SIGNALS]
 
 
 def loop_source(source: Path = SOURCE, stem: str = "fastloop") -> Path:
@@ -203,7 +204,13 @@ def kernel_controller(lib: Any, params: np.ndarray) -> KernelController | None:
 
 def record_struct(arrays: dict[str, np.ndarray], offset: int = 0) -> CRecord:
     """The recorder's arrays (from row ``offset`` on) as a C struct of pointers."""
-    return CRecord(*[_ptr(arrays[name][offset:]) for name, _ in CRecord._fields_])
+    return CRecord(*[_address(arrays[name], offset) for name in RECORD_SIGNALS])
+
+
+def _address(a: np.ndarray, offset: int) -> int:
+    """The address of ``a[offset]`` (a contiguous float64 array)."""
+    assert a.dtype == np.float64 and a.flags.c_contiguous and 0 <= offset <= a.size
+    return a.ctypes.data + 8 * offset
 
 
 def window_runner(ctrl: KernelController, controller: Any, run: Any) -> Any:

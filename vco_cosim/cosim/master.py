@@ -58,7 +58,14 @@ if TYPE_CHECKING:  # only MemorySink.frame makes a DataFrame: a run into a file 
 __all__ = ["COLUMNS", "NullController", "SimulationResult", "performance_index", "simulate"]
 
 L_INTERVAL = 1000
-CHUNK = 4000  # a multiple of L_INTERVAL: the index L of a chunked record is bit-identical
+#: steps of the first chunk; a chunk that took less than GROW_BELOW_S doubles the next, up
+#: to MAX_CHUNK (every chunk a multiple of CHUNK, itself one of L_INTERVAL: the index L and
+#: the RMS figures of a chunked record are bit-identical whatever the chunking)
+CHUNK = 4000
+MAX_CHUNK = 16 * CHUNK
+#: a chunk shorter than this (wall seconds) doubles the next one: the per-chunk overhead
+#: fades on fast loops while a slow one still moves the progress bar every chunk
+GROW_BELOW_S = 0.05
 #: coupling flags (Rig.coupling_flags): interpolate the disturbance, predict the actuator
 #: force's slope over the step, give the actuator the host motion's slopes
 INTERP_D, PREDICT_F, HOST_SLOPES = 1, 2, 4
@@ -165,7 +172,10 @@ class _Run:
     noise: NoiseStream
     bound: float
     flags: int
-    buf: dict[str, np.ndarray]  # one chunk of the record, reused
+    #: the current chunk's record rows: views of the memory sink's columns (written in
+    #: place), else of ``spare``, reused chunk after chunk
+    buf: dict[str, np.ndarray]
+    spare: dict[str, np.ndarray] | None
     sink: RecordSink
     stats: RecordStats
     progress: Callable[[int], None]
@@ -283,6 +293,7 @@ def _simulate(
     bound = float(rig.divergence_bound if divergence_bound is None else divergence_bound)
     use_fast = rig.fast_path if fast_path is None else fast_path
     memory = MemorySink(n) if sink is None else None
+    kept = memory.columns if memory is not None else None  # the envelope comes from it
     bar = _progress_bar(n, progress)
     run = _Run(
         rig,
@@ -293,9 +304,10 @@ def _simulate(
         noise,
         bound,
         rig.coupling_flags(),
-        {name: np.full(min(CHUNK, n), np.nan) for name in RECORD_SIGNALS},
+        {},
+        None if memory is not None else {c: np.empty(min(MAX_CHUNK, n)) for c in RECORD_SIGNALS},
         memory if memory is not None else sink,
-        RecordStats(n, h, L_INTERVAL),
+        RecordStats(n, h, L_INTERVAL, rms_group=CHUNK // L_INTERVAL, record=kept),
         bar.update if bar is not None else (lambda _k: None),
     )
     t0 = time.perf_counter()
@@ -329,12 +341,14 @@ def _progress_bar(n: int, enabled: bool) -> Any:
 
 
 def _run_chunks(run: _Run, chunk: Callable[[int, int, np.ndarray, np.ndarray], None]) -> None:
-    """Steps 0 .. n-1 in chunks of CHUNK: signals generated per chunk, the record handed on."""
-    for k0 in range(0, run.n, CHUNK):
-        k1 = min(k0 + CHUNK, run.n)
+    """Steps 0 .. n-1 in chunks (CHUNK steps, growing while they are quick: see
+    GROW_BELOW_S): signals generated per chunk, the record handed on."""
+    k0, size = 0, CHUNK
+    while k0 < run.n:
+        k1 = min(k0 + size, run.n)
+        t_chunk = time.perf_counter()
         d, noise = run.dist.window(k0, k1), run.noise.chunk(k0, k1)
-        for column in run.buf.values():
-            column.fill(np.nan)  # what a stopped step leaves unset stays NaN
+        run.buf = _chunk_rows(run, k0, k1)
         try:
             chunk(k0, k1, d, noise)
         except _Diverged:
@@ -348,8 +362,24 @@ def _run_chunks(run: _Run, chunk: Callable[[int, int, np.ndarray, np.ndarray], N
             return
         _emit(run, k0, k1)
         run.progress(k1 - k0)
+        if time.perf_counter() - t_chunk < GROW_BELOW_S:
+            size = min(2 * size, MAX_CHUNK)
+        k0 = k1
     run.k_stop = run.n
     _check_growth(run)
+
+
+def _chunk_rows(run: _Run, k0: int, k1: int) -> dict[str, np.ndarray]:
+    """The record rows of steps k0 .. k1-1, NaN until written (what a stopped step leaves
+    unset stays NaN): in the memory sink itself (its rows start NaN), else in the spare
+    buffers."""
+    if run.spare is None:
+        assert isinstance(run.sink, MemorySink)
+        return {c: run.sink.columns[c][k0:k1] for c in RECORD_SIGNALS}
+    rows = {c: v[: k1 - k0] for c, v in run.spare.items()}
+    for column in rows.values():
+        column.fill(np.nan)
+    return rows
 
 
 def _emit(run: _Run, k0: int, k1: int) -> None:
@@ -559,7 +589,7 @@ def _run_fast(run: _Run) -> bool:
     a_c = fastpath.c_slave(handles[1], *vrs[1]) if rig.actuator is not None else None
 
     def steps(k0: int, k1: int, j0: int, dist: np.ndarray, noise: np.ndarray) -> Any:
-        rec = fastpath.record_struct(run.buf, j0)
+        rec = fastpath.record_struct(run.buf, j0)  # one per chunk (or VCO-LQR-A window)
         return fastpath.run_chunk(
             lib, s_c, a_c, lin, dist[j0:], noise[j0:], run.h, k0, k1, run.bound, run.flags, rec
         )

@@ -69,7 +69,9 @@ class MemorySink:
 
     def append(self, k0: int, k1: int, arrays: Arrays) -> None:
         for name, column in self.columns.items():
-            column[k0:k1] = arrays[name]
+            rows = arrays[name]
+            if not np.may_share_memory(rows, column):  # else written in place (the master)
+                column[k0:k1] = rows
         self.rows = k1
 
     def close(self) -> None:
@@ -285,8 +287,11 @@ class _Intervals:
     samples, and its RMS, up to its first non-finite sample (the master stops at the first
     NaN/inf, so that is every finite sample of its record)."""
 
-    def __init__(self, size: int) -> None:
+    def __init__(self, size: int, rms_group: int | None = None) -> None:
         self.size = size
+        #: intervals per partial sum of :meth:`rms` (None: one per :meth:`add`), so that
+        #: the RMS does not depend on how the samples were cut into calls
+        self.rms_group = rms_group
         self.sums: list[np.ndarray] = []
         self.tail = np.empty(0)  # squares of the samples of the interval not yet complete
         self.count = 0  # samples taken
@@ -329,7 +334,11 @@ class _Intervals:
         """RMS of the samples taken (NaN if none)."""
         if not self.count:
             return math.nan
-        total = sum(float(np.sum(s)) for s in self.sums) + float(np.sum(self.tail))
+        parts: list[np.ndarray] = self.sums
+        if self.rms_group is not None:
+            full, g = self.complete(), self.rms_group
+            parts = [full[i : i + g] for i in range(0, full.size, g)]
+        total = sum(float(np.sum(s)) for s in parts) + float(np.sum(self.tail))
         return math.sqrt(total / self.count)
 
 
@@ -349,8 +358,10 @@ class _Envelope:
         starts = np.maximum(self.edges[b0 : b1 + 1] - k0, 0)
         for c, lo in self.lo.items():
             y = np.asarray(arrays[c], dtype=float)
-            lo[ids] = np.fmin(lo[ids], np.fmin.reduceat(y, starts))
-            self.hi[c][ids] = np.fmax(self.hi[c][ids], np.fmax.reduceat(y, starts))
+            # minimum/maximum are ~2x faster than fmin/fmax and the same where y has no NaN
+            least, most = (np.fmin, np.fmax) if np.isnan(y).any() else (np.minimum, np.maximum)
+            lo[ids] = np.fmin(lo[ids], least.reduceat(y, starts))
+            self.hi[c][ids] = np.fmax(self.hi[c][ids], most.reduceat(y, starts))
 
     def result(self, step: float, rows: int) -> dict[str, np.ndarray]:
         """``time`` (bin centres) and ``<column>_min`` / ``<column>_max`` for bins with data."""
@@ -367,13 +378,25 @@ class RecordStats:
     """Summary figures of a record, accumulated chunk by chunk in constant memory (but for
     one number per interval): RMS of each signal up to its first NaN/inf, the energy per
     ``interval`` samples of each signal (index L (3.57) is that of the measured
-    acceleration, divided by f_s), and the min/max envelope of the plotted signals."""
+    acceleration, divided by f_s), and the min/max envelope of the plotted signals.
+    ``rms_group``: intervals per partial sum of the RMS (see :class:`_Intervals`).
+    ``record``: the whole record, kept elsewhere as it comes (a :class:`MemorySink`'s
+    columns): the envelope is then made from it when asked, not chunk by chunk."""
 
-    def __init__(self, n_steps: int, step: float, interval: int, bins: int = ENVELOPE_BINS):
+    def __init__(
+        self,
+        n_steps: int,
+        step: float,
+        interval: int,
+        bins: int = ENVELOPE_BINS,
+        rms_group: int | None = None,
+        record: Arrays | None = None,
+    ) -> None:
         self.n_steps, self.step, self.interval = n_steps, step, interval
         self.rows = 0
-        self._intervals = {c: _Intervals(interval) for c in RECORD_SIGNALS}
+        self._intervals = {c: _Intervals(interval, rms_group) for c in RECORD_SIGNALS}
         self._envelope = _Envelope(n_steps, bins, ENVELOPE_COLUMNS)
+        self._record = record
 
     def add(self, k0: int, k1: int, arrays: Arrays) -> None:
         """Take rows k0 .. k1-1 (in order)."""
@@ -382,7 +405,8 @@ class RecordStats:
         with np.errstate(over="ignore", invalid="ignore"):  # a diverging signal's squares
             for c in RECORD_SIGNALS:  # may overflow (inf): no warning
                 self._intervals[c].add(np.asarray(arrays[c], dtype=float))
-        self._envelope.add(k0, k1, arrays)
+        if self._record is None:
+            self._envelope.add(k0, k1, arrays)
         self.rows = k1
 
     def rms(self, column: str) -> float:
@@ -400,6 +424,10 @@ class RecordStats:
 
     def envelope(self) -> dict[str, np.ndarray]:
         """Min/max envelope of the plotted signals (see :class:`_Envelope`)."""
+        if self._record is not None and self.rows:
+            rows = {c: self._record[c][: self.rows] for c in ENVELOPE_COLUMNS}
+            self._envelope.add(0, self.rows, rows)
+            self._record = None  # taken: the envelope is complete
         return self._envelope.result(self.step, self.rows)
 
 

@@ -21,15 +21,18 @@ import casadi as ca
 from vco_cosim.fmu.modelica_ode import ExplicitOde
 
 #: Version of the C wrapper and of the code layout; part of every FMU's source hash.
-TEMPLATE_VERSION = "vco-fmi2-3"
+TEMPLATE_VERSION = "vco-fmi2-4"
 
 C_DIR = Path(__file__).with_name("c")
 #: the project's own C sources of the wrapper (hashed into every FMU's identity)
 OWN_C_FILES = ("vco_fmi2.c", "vco_core.c", "vco_core.h", "exact_step.c", "exact_step.h")
 FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 WRAPPER_FILES = OWN_C_FILES + FMI2_HEADERS
-#: compiled (listed in <SourceFiles>); vco_core.c includes the generated model_casadi.c
+#: compiled (listed in <SourceFiles>); vco_core.c includes the generated model code, which
+#: is shipped as CASADI_SOURCE, not a .c, so that an importer compiling every .c of
+#: sources/ gets each symbol once
 SOURCE_FILES = ("vco_fmi2.c", "vco_core.c", "exact_step.c")
+CASADI_SOURCE = "model_casadi.inc"
 #: CS doStep integrators: exact discretisation (LTI models only) or RK4 substeps
 STEPPINGS = ("exact", "rk4")
 
@@ -80,7 +83,8 @@ def _c_array(ctype: str, name: str, values: list, fmt) -> str:
 def time_split(ode: ExplicitOde, prefix: str = "") -> tuple[ca.Function, ...]:
     """The model split at its time part: ``tq``: q = g(t, p), the largest subexpressions
     of der(x), z and pc free of x and u (a time-varying mass or stiffness, parameter-only
-    terms); ``rhsq``: der(x) = f(t, x, u, p, q); ``odeq``: (der(x), z, pc) likewise.
+    terms); ``rhsq``: der(x) = f(t, x, u, p, q); ``odeq``: (der(x), z, pc) likewise;
+    ``zq``: z alone (an output read after a step or a set needs no der(x)).
 
     The same SX operations on the same operands, so ``rhsq(t, x, u, p, tq(t, p))`` is
     ``rhs(t, x, u, p)`` bit for bit (and ``odeq`` is ``ode``). The C core evaluates ``tq``
@@ -96,19 +100,22 @@ def time_split(ode: ExplicitOde, prefix: str = "") -> tuple[ca.Function, ...]:
         ca.Function(prefix + "tq", [t, p], [q_val]),
         ca.Function(prefix + "rhsq", [t, x, u, p, q_sym], [exprs[0]]),
         ca.Function(prefix + "odeq", [t, x, u, p, q_sym], exprs),
+        ca.Function(prefix + "zq", [t, x, u, p, q_sym], [exprs[1]]),
     )
 
 
 def write_casadi(ode: ExplicitOde, ident: str, folder: Path) -> list[Path]:
-    """Generate ``model_casadi.c``/``.h`` with functions ``<ident>_rhs/_ode/_fwd/_start``
-    and the time split ``<ident>_tq/_rhsq/_odeq`` (:func:`time_split`)."""
+    """Generate ``model_casadi.inc``/``.h`` (CASADI_SOURCE, included by vco_core.c) with
+    functions ``<ident>_rhs/_ode/_fwd/_start`` and the time split
+    ``<ident>_tq/_rhsq/_odeq/_zq`` (:func:`time_split`)."""
     cg = ca.CodeGenerator("model_casadi.c", {"with_header": True, "with_export": False})
     for fun in ode.functions(prefix=f"{ident}_").values():
         cg.add(fun)
     for fun in time_split(ode, prefix=f"{ident}_"):
         cg.add(fun)
     cg.generate(str(folder) + "/")
-    return [folder / "model_casadi.c", folder / "model_casadi.h"]
+    source = (folder / "model_casadi.c").replace(folder / CASADI_SOURCE)
+    return [source, folder / "model_casadi.h"]
 
 
 def write_model_header(ode: ExplicitOde, spec: FmuSpec, guid: str, folder: Path) -> Path:
@@ -142,7 +149,7 @@ def write_model_header(ode: ExplicitOde, spec: FmuSpec, guid: str, folder: Path)
         "/* 1: fmi2DoStep by the exact discretisation of the LTI model (exact_step.h) */\n",
         f"#define VCO_STEPPING_EXACT {int(spec.stepping == 'exact')}\n\n",
     ]
-    for key in ("rhs", "ode", "fwd", "start", "tq", "rhsq", "odeq"):
+    for key in ("rhs", "ode", "fwd", "start", "tq", "rhsq", "odeq", "zq"):
         lines.append(f"#define VCO_{key.upper()} {ident}_{key}\n")
         lines.append(f"#define VCO_{key.upper()}_WORK {ident}_{key}_work\n")
     lines.append("\n")
@@ -440,7 +447,7 @@ def write_sources(
     guid = content_guid(
         TEMPLATE_VERSION,
         md_template,
-        (folder / "model_casadi.c").read_text(encoding="utf-8"),
+        (folder / CASADI_SOURCE).read_text(encoding="utf-8"),
         *((folder / name).read_text(encoding="utf-8") for name in OWN_C_FILES),
         _num(spec.max_step),
         spec.stepping,

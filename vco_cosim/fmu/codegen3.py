@@ -15,12 +15,12 @@ from vco_cosim.fmu import codegen
 from vco_cosim.fmu.codegen import FmuSpec, _num, _Var
 from vco_cosim.fmu.modelica_ode import ExplicitOde
 
-TEMPLATE_VERSION = "vco-fmi3-2"
+TEMPLATE_VERSION = "vco-fmi3-3"
 PLATFORM = "x86_64-linux"
 OWN_C_FILES = ("vco_fmi3.c", "vco_core.c", "vco_core.h", "exact_step.c", "exact_step.h")
 FMI3_HEADERS = ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
 WRAPPER_FILES = OWN_C_FILES + FMI3_HEADERS
-SOURCE_FILES = ("vco_fmi3.c", "vco_core.c", "exact_step.c")  # model_casadi.c: included
+SOURCE_FILES = ("vco_fmi3.c", "vco_core.c", "exact_step.c")  # + codegen.CASADI_SOURCE: included
 _TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 
 
@@ -151,7 +151,7 @@ def write_sources3(
     token = codegen.content_guid(
         TEMPLATE_VERSION,
         model_description3(ode, spec, placeholder, tools, ""),
-        (folder / "model_casadi.c").read_text(encoding="utf-8"),
+        (folder / codegen.CASADI_SOURCE).read_text(encoding="utf-8"),
         *((folder / name).read_text(encoding="utf-8") for name in OWN_C_FILES),
         _num(spec.max_step),
         spec.stepping,

@@ -1,6 +1,7 @@
 /*
  * exact_step.c - matrix exponential (balancing, scaling and squaring, Taylor order 16)
- * and the exact step x(h) = Phi x0 + G0 w0 + G1 w1 (see exact_step.h).
+ * for the exact step x(h) = Phi x0 + G0 w0 + G1 w1 (see exact_step.h; vco_core.c applies
+ * the map).
  *
  * Accuracy: after balancing (exact powers of two) the matrix is scaled by 2^-s to a
  * 1-norm theta <= 1/2, where the Taylor remainder of order 16 is below
@@ -101,18 +102,4 @@ int vco_expm(int n, double *a, double *e, double *w, double *d) {
     for (i = 0; i < n; i++)
         for (j = 0; j < n; j++) e[i * n + j] *= d[i] / d[j];
     return 0;
-}
-
-void vco_apply_map(int nx, int nw, const double *map, double *x, const double *w0,
-                   const double *w1) {
-    double xn[VCO_NX > 0 ? VCO_NX : 1];
-    int na = nx + 2 * nw, i, j;
-    for (i = 0; i < nx; i++) {
-        const double *row = map + i * na;
-        double s = 0.0;
-        for (j = 0; j < nx; j++) s += row[j] * x[j];
-        for (j = 0; j < nw; j++) s += row[nx + j] * w0[j] + row[nx + nw + j] * w1[j];
-        xn[i] = s;
-    }
-    memcpy(x, xn, sizeof(double) * (size_t)nx);
 }

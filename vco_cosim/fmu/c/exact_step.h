@@ -34,8 +34,4 @@ typedef struct {
  * Returns 0, or 1 when a is not finite or too large (balanced 1-norm > 2^99). */
 int vco_expm(int n, double *a, double *e, double *w, double *d);
 
-/* x <- Phi x + G0 w0 + G1 w1 for the top rows "map" (nx x na) of exp(M). */
-void vco_apply_map(int nx, int nw, const double *map, double *x, const double *w0,
-                   const double *w1);
-
 #endif

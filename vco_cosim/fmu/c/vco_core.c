@@ -1,17 +1,19 @@
 /*
  * vco_core.c - the model core shared by the FMI 2 and FMI 3 wrappers (see vco_core.h).
  *
- * Unity build: the generated CasADi code is compiled in this translation unit, so the
- * compiler inlines the RK4 stage function (its argument arrays, null checks and call)
- * into the substep loop (VCO_FLATTEN; build.py compiles -O3, no -ffast-math and no
- * -march, so the arithmetic is IEEE double as written, with no FMA contraction).
- * model_casadi.c is therefore not compiled on its own.
+ * Unity build: the generated CasADi code (model_casadi.inc) is compiled in this
+ * translation unit, so the compiler inlines the RK4 stage function (its argument arrays,
+ * null checks and call) into the substep loop (VCO_FLATTEN; build.py compiles -O3, no
+ * -ffast-math and no -march, so the arithmetic is IEEE double as written, with no FMA
+ * contraction).
+ * It is shipped as a .inc, not a .c, so that an importer compiling every .c gets its
+ * symbols once.
  */
 #include <math.h>
 #include <string.h>
 
 #include "vco_core.h"
-#include "model_casadi.c"
+#include "model_casadi.inc"
 
 /* Inline every call in the function (the generated model code), where the compiler can. */
 #if defined(__GNUC__)
@@ -41,6 +43,7 @@ int vco_core_alloc(VcoCore *core, VcoAlloc alloc, void *env) {
     work_size(VCO_TQ_WORK, sz);
     work_size(VCO_RHSQ_WORK, sz);
     work_size(VCO_ODEQ_WORK, sz);
+    work_size(VCO_ZQ_WORK, sz);
     core->arg = (const casadi_real **)alloc(env, (size_t)sz[0], sizeof(casadi_real *));
     core->res = (casadi_real **)alloc(env, (size_t)sz[1], sizeof(casadi_real *));
     core->iw = (casadi_int *)alloc(env, (size_t)sz[2], sizeof(casadi_int));
@@ -129,6 +132,22 @@ int vco_update(VcoCore *core) {
     return 0;
 }
 
+int vco_update_z(VcoCore *core) {
+    double *r = core->s.r;
+    const casadi_real *arg[5];
+    casadi_real *res[1];
+    if (!(core->s.dirty & VCO_STALE_Z)) return 0;
+    arg[4] = time_part(core, r + OFF_P, core->s.time);
+    arg[0] = &core->s.time;
+    arg[1] = r + OFF_X;
+    arg[2] = r + OFF_U;
+    arg[3] = r + OFF_P;
+    res[0] = r + OFF_Z;
+    if (VCO_ZQ(arg, res, core->iw, core->w, 0)) return 1;
+    core->s.dirty &= ~VCO_STALE_Z;
+    return 0;
+}
+
 void vco_apply_state_starts(VcoCore *core) {
     double x0[AT_LEAST_1(VCO_NX)];
     int i;
@@ -137,13 +156,13 @@ void vco_apply_state_starts(VcoCore *core) {
     if (VCO_START(core->arg, core->res, core->iw, core->w, 0)) return;
     for (i = 0; i < VCO_NX; i++)
         if (!core->s.x_set[i]) core->s.r[OFF_X + i] = x0[i];
-    core->s.dirty = 1;
+    core->s.dirty = VCO_STALE;
 }
 
 void vco_set_defaults(VcoCore *core) {
     memset(&core->s, 0, sizeof core->s);
     memcpy(core->s.r, VCO_REAL_START, sizeof(double) * VCO_NR);
-    core->s.dirty = 1;
+    core->s.dirty = VCO_STALE;
     core->s.mode = MODE_INSTANTIATED;
     vco_invalidate_caches(core);
     vco_apply_state_starts(core);
@@ -205,6 +224,23 @@ static void invalidate_maps(VcoCore *core) {
     core->maps.next = 0;
 }
 
+/* x <- Phi x + G0 w0 + G1 w1 for the top rows "map" (VCO_NX x VCO_NA) of exp(M), the
+ * sizes known here so that the compiler unrolls the loops; per row the sum runs left to
+ * right, x terms first, then (G0 w0 + G1 w1) per input (the same operations
+ * as the earlier loops with the sizes as arguments, so the same bits). */
+static void apply_map(const double *map, double *x, const double *w0, const double *w1) {
+    double xn[AT_LEAST_1(VCO_NX)];
+    int i, j;
+    for (i = 0; i < VCO_NX; i++) {
+        const double *row = map + i * VCO_NA;
+        double s = 0.0;
+        for (j = 0; j < VCO_NX; j++) s += row[j] * x[j];
+        for (j = 0; j < VCO_NW; j++) s += row[VCO_NX + j] * w0[j] + row[VCO_NX + VCO_NW + j] * w1[j];
+        xn[i] = s;
+    }
+    memcpy(x, xn, sizeof(double) * VCO_NX);
+}
+
 /* x(t0 + h) by the exact discretisation for the held or ramped input (exact_step.h). */
 static int advance(VcoCore *core, double t0, double h) {
     double w0[VCO_NW], w1[VCO_NW];
@@ -218,7 +254,7 @@ static int advance(VcoCore *core, double t0, double h) {
     }
     w0[VCO_NU] = 1.0;
     w1[VCO_NU] = 0.0;
-    vco_apply_map(VCO_NX, VCO_NW, map, core->s.r + OFF_X, w0, w1);
+    apply_map(map, core->s.r + OFF_X, w0, w1);
     return 0;
 }
 #else
@@ -313,6 +349,6 @@ int vco_do_step(VcoCore *core, double t0, double h, int *bad_state) {
         udot[i] = 0.0;
     }
     core->s.time = t0 + h;
-    core->s.dirty = 1;
+    core->s.dirty = VCO_STALE;
     return 0;
 }

@@ -139,7 +139,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
     if (inst->core.s.mode != MODE_INSTANTIATED)
         return fail(inst, "fmi2SetupExperiment", "only allowed after fmi2Instantiate");
     inst->core.s.time = startTime;
-    inst->core.s.dirty = 1;
+    inst->core.s.dirty = VCO_STALE;
     return fmi2OK;
 }
 
@@ -190,10 +190,10 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         return fail(inst, "fmi2GetReal", "null argument");
     for (i = 0; i < nvr; i++) {
         if (vr[i] >= VCO_NR) return fail(inst, "fmi2GetReal", "unknown value reference %u", vr[i]);
-        if (vr[i] >= OFF_DX && vr[i] < OFF_U) {
+        if ((vr[i] >= OFF_DX && vr[i] < OFF_U) || vr[i] >= OFF_PC) {
             if (vco_update(&inst->core)) return fail(inst, "fmi2GetReal", "evaluation failed");
-        } else if ((vr[i] >= OFF_Z && vr[i] < OFF_P) || vr[i] >= OFF_PC) {
-            if (vco_update(&inst->core)) return fail(inst, "fmi2GetReal", "evaluation failed");
+        } else if (vr[i] >= OFF_Z && vr[i] < OFF_P) {
+            if (vco_update_z(&inst->core)) return fail(inst, "fmi2GetReal", "evaluation failed");
         }
         value[i] = inst->core.s.r[vr[i]];
     }
@@ -230,7 +230,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         }
         inst->core.s.r[v] = value[i];
     }
-    if (nvr > 0) inst->core.s.dirty = 1;
+    if (nvr > 0) inst->core.s.dirty = VCO_STALE;
     return fmi2OK;
 }
 
@@ -528,7 +528,7 @@ fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
     Instance *inst = (Instance *)c;
     if (inst == NULL) return fmi2Error;
     inst->core.s.time = time;
-    inst->core.s.dirty = 1;
+    inst->core.s.dirty = VCO_STALE;
     return fmi2OK;
 }
 
@@ -538,7 +538,7 @@ fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n
     if (nx != VCO_NX)
         return fail(inst, "fmi2SetContinuousStates", "nx=%u, expected %d", (unsigned)nx, VCO_NX);
     if (nx > 0) memcpy(inst->core.s.r + OFF_X, x, sizeof(double) * nx);
-    inst->core.s.dirty = 1;
+    inst->core.s.dirty = VCO_STALE;
     return fmi2OK;
 }
 

@@ -224,8 +224,9 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
         } else if (v >= VR_UDOT0) {
             values[i] = inst->core.s.udot[v - VR_UDOT0];
         } else {
-            if (((v >= OFF_DX && v < OFF_U) || (v >= OFF_Z && v < OFF_P) || v >= OFF_PC) &&
-                vco_update(&inst->core))
+            if (((v >= OFF_DX && v < OFF_U) || v >= OFF_PC) && vco_update(&inst->core))
+                return fail(inst, "fmi3GetFloat64", "evaluation failed");
+            if (v >= OFF_Z && v < OFF_P && vco_update_z(&inst->core))
                 return fail(inst, "fmi3GetFloat64", "evaluation failed");
             values[i] = inst->core.s.r[v];
         }
@@ -263,7 +264,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
             return fail(inst, "fmi3SetFloat64", "value reference %u is not settable", v);
         }
         inst->core.s.r[v] = values[i];
-        inst->core.s.dirty = 1;
+        inst->core.s.dirty = VCO_STALE;
     }
     return fmi3OK;
 }
@@ -591,7 +592,7 @@ fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
     Instance *inst = (Instance *)instance;
     if (inst == NULL) return fmi3Error;
     inst->core.s.time = time;
-    inst->core.s.dirty = 1;
+    inst->core.s.dirty = VCO_STALE;
     return fmi3OK;
 }
 
@@ -606,7 +607,7 @@ fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 x[],
     Instance *inst = (Instance *)instance;
     if (check_nx(inst, "fmi3SetContinuousStates", nx) != fmi3OK) return fmi3Error;
     if (nx > 0) memcpy(inst->core.s.r + OFF_X, x, sizeof(double) * nx);
-    inst->core.s.dirty = 1;
+    inst->core.s.dirty = VCO_STALE;
     return fmi3OK;
 }
 
