@@ -110,10 +110,15 @@ def test_suite_naming_an_unknown_kind_fails_clearly(suite_copy, tmp_path, capsys
 
 
 def test_recorded_kind_that_no_longer_exists_fails(suite_copy, tmp_path, capsys):
+    """Only the ghost's run is selected (a run-name glob): the exit status is its alone (the
+    other kinds are simulated by test_shipped_suite_passes_quickly)."""
     kinds = suite_copy.parent / "references" / "kinds"
     (kinds / "ghost.csv").write_bytes((kinds / "lqr.csv").read_bytes())
     assert (
-        run_cli("--suite", str(suite_copy), "--case", "kinds", "--report", str(tmp_path / "r")) == 1
+        run_cli(
+            "--suite", str(suite_copy), "--case", "kinds/ghost", "--report", str(tmp_path / "r")
+        )
+        == 1
     )
     out = capsys.readouterr().out
     assert "kinds/ghost" in out and "controller kind 'ghost'" in out and "does not exist" in out
@@ -122,12 +127,17 @@ def test_recorded_kind_that_no_longer_exists_fails(suite_copy, tmp_path, capsys)
 def test_new_kind_is_a_notice_strict_fails_update_records_it(
     suite_copy, tmp_path, capsys, monkeypatch
 ):
+    """The kinds case narrowed to lqr and the new lqr-copy by a run-name glob: the notice,
+    --strict and --update act on the new kind alone, so the other kinds need not be rerun
+    four times (test_shipped_suite_passes_quickly runs them)."""
     monkeypatch.setitem(design._REGISTRY, "lqr-copy", design._REGISTRY["lqr"])
-    args = ["--suite", str(suite_copy), "--case", "kinds", "--report", str(tmp_path / "r")]
+    runs = ["--suite", str(suite_copy), "--case", "kinds/lqr*"]
+    args = [*runs, "--report", str(tmp_path / "r")]
     assert run_cli(*args) == 0
-    assert "kinds/lqr-copy" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "kinds/lqr-copy" in out and "kinds/lqr " in out
     assert run_cli(*args, "--strict") == 1
-    assert run_cli("--suite", str(suite_copy), "--case", "kinds", "--update") == 0
+    assert run_cli(*runs, "--update") == 0
     new = suite_copy.parent / "references" / "kinds" / "lqr-copy.csv"
     assert new.is_file()
     assert run_cli(*args, "--strict") == 0
