@@ -8,6 +8,11 @@ h2hinf; 3e-4 hinf-robust, whose gamma_opt SB10AD decides only to ~1e-5).  Nonlin
 its linear part (the equivalent control (3.44) on the estimator) is the loop; S must agree
 to 1e-9 normwise and, entry by entry, to the 100 KAPPA u that the (3.36) problem's
 conditioning allows (test_smc.py).
+
+hinf-robust's robustness certificate (hinf.hinf_design(robust=True): the w_e channel norm
+and the real-parametric margin, two thirds of its design time) is computed from K after K is
+fixed and never feeds back into the loop: the baseline and the first direction run it, the
+other 19 directions design the same K without it (test_hinf.py checks the certificate).
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ import pytest
 import rig_model as rm
 from test_smc import KAPPA_3_36
 
-from vco_cosim.control import synthesis
+from vco_cosim.control import hinf, synthesis
 from vco_cosim.control.design import design_controller
 from vco_cosim.control.hinf import ROBUST_DEFAULTS
 from vco_cosim.control.riccati import UNIT_ROUNDOFF
@@ -98,15 +103,28 @@ KINDS = [
 ]
 
 
+def perturbed_design(monkeypatch, kind: str, seed: int):
+    """The design at direction ``seed`` (must not raise); hinf-robust's certificate only
+    for the first direction (K does not depend on it)."""
+    params, act, vco = perturbed_inputs(kind, seed)
+    if kind != "hinf-robust" or seed == 1:
+        return design_controller(kind, params, TS, act, vco)
+    full = hinf.hinf_design
+    with monkeypatch.context() as m:
+        m.setattr(hinf, "hinf_design", lambda g, robust=False: full(g, robust=False))
+        ctrl = design_controller(kind, params, TS, act, vco)
+    assert ctrl.meta["robustness"] is None  # the certificate was skipped, nothing else
+    return ctrl
+
+
 @pytest.mark.parametrize("kind", KINDS)
-def test_design_is_a_function_of_its_inputs(kind) -> None:
+def test_design_is_a_function_of_its_inputs(kind, monkeypatch) -> None:
     params, act, vco = perturbed_inputs(kind, 0)
     base = design_controller(kind, params, TS, act, vco)
     ref = reduction_db(kind, base)
     moves = []
     for seed in range(1, DIRECTIONS + 1):
-        params, act, vco = perturbed_inputs(kind, seed)
-        ctrl = design_controller(kind, params, TS, act, vco)  # must not raise
+        ctrl = perturbed_design(monkeypatch, kind, seed)
         moves.append(abs(reduction_db(kind, ctrl) - ref))
         if kind == "smc":
             s, s0 = ctrl.surface.S, base.surface.S
