@@ -39,13 +39,39 @@ def test_calibration_gives_the_thesis_uncontrolled_sum():
     del controllers
 
 
+def only_controllers(monkeypatch, *names: str) -> None:
+    """Table 5.3 narrowed to VCO-LQR-C and the adaptive ``names``: each trial runs just them
+    (every controller's run is independent of the others': its own fresh controller on the
+    trial's disturbance), so their rows are those of the full table; no uncontrolled run,
+    so none to share between the tables with and without sensor noise."""
+    from vco_cosim.reproduce import chapter5
+
+    monkeypatch.setattr(chapter5, "CONTROLLERS", ("VCO-LQR-C", *names))
+    monkeypatch.setattr(chapter5, "ADAPTIVE", names)
+    monkeypatch.setattr(chapter5, "_fill_none", lambda results, clean: None)
+
+
+def test_narrowed_table_gives_the_rows_of_the_full_one(monkeypatch):
+    """The premise of only_controllers, on short runs of an LTI and an FMU structure."""
+    from vco_cosim.reproduce.chapter5 import TUNED_LABEL, ratio_label, run_tables
+
+    opts = {"structures": ["S1", "S2"], "trials": 2, "duration": 0.2, "workers": 1}
+    full = [rows for rows, _ in run_tables(opts, (None, 20.0))]
+    only_controllers(monkeypatch, TUNED_LABEL)
+    narrow = [rows for rows, _ in run_tables(opts, (None, 20.0))]
+    kept = {"VCO-LQR-C", TUNED_LABEL, ratio_label(TUNED_LABEL)}
+    for mine, theirs in zip(narrow, full, strict=True):
+        assert len(mine) == 6 and mine == [r for r in theirs if r["controller"] in kept]
+
+
 @pytest.mark.slow
-def test_adaptive_beats_conventional_on_s1_and_s5():
+def test_adaptive_beats_conventional_on_s1_and_s5(monkeypatch):
     """6 trials x 60 s: VCO-LQR-A (Table 5.1) below VCO-LQR-C by more than the paired
     standard error (measured with 10 trials: S1 -2.4 ± 0.7 %, S5 -3.4 ± 0.2 %; the thesis:
-    -21 %, -16 %)."""
-    from vco_cosim.reproduce.chapter5 import run_table
+    -21 %, -16 %).  No uncontrolled runs (not compared)."""
+    from vco_cosim.reproduce.chapter5 import ADAPTIVE, run_table
 
+    only_controllers(monkeypatch, *ADAPTIVE)
     rows, _ = run_table({"structures": ["S1", "S5"], "trials": 6, "workers": 2}, None)
     paired = [r for r in rows if r["controller"].startswith("A/C - 1 (paired")]
     assert len(paired) == 4
@@ -54,12 +80,14 @@ def test_adaptive_beats_conventional_on_s1_and_s5():
 
 
 @pytest.mark.slow
-def test_tuned_adaptive_is_ten_percent_below_conventional_on_s1_to_s3():
+def test_tuned_adaptive_is_ten_percent_below_conventional_on_s1_to_s3(monkeypatch):
     """4 trials x 60 s: VCO-LQR-A with c = 0.3 and the loss-normalised a = 0.04 at least
     10 % below VCO-LQR-C on S1-S3 (measured: -21.5, -22.7, -17.6 %; thesis -21.5, -19.7,
-    -17.1 %), by more than the paired standard error."""
+    -17.1 %), by more than the paired standard error.  Only the two controllers compared
+    are run."""
     from vco_cosim.reproduce.chapter5 import TUNED_LABEL, ratio_label, run_table
 
+    only_controllers(monkeypatch, TUNED_LABEL)
     rows, _ = run_table({"structures": ["S1", "S2", "S3"], "trials": 4, "workers": 2}, None)
     tuned = [r for r in rows if r["controller"] == ratio_label(TUNED_LABEL)]
     assert [r["structure"] for r in tuned] == ["S1", "S2", "S3"]
@@ -68,11 +96,12 @@ def test_tuned_adaptive_is_ten_percent_below_conventional_on_s1_to_s3():
 
 
 @pytest.mark.slow
-def test_adaptive_still_beats_conventional_with_20_db_sensor_noise():
+def test_adaptive_still_beats_conventional_with_20_db_sensor_noise(monkeypatch):
     """S1, 4 trials x 60 s, 20 dB SNR on the measured acceleration: both VCO-LQR-A
-    variants below VCO-LQR-C on the true acceleration."""
-    from vco_cosim.reproduce.chapter5 import run_table
+    variants below VCO-LQR-C on the true acceleration (no uncontrolled runs)."""
+    from vco_cosim.reproduce.chapter5 import ADAPTIVE, run_table
 
+    only_controllers(monkeypatch, *ADAPTIVE)
     rows, _ = run_table({"structures": ["S1"], "trials": 4, "noise_trials": 4, "workers": 2}, 20.0)
     paired = [r for r in rows if r["controller"].startswith("A/C - 1 (paired")]
     assert len(paired) == 2 and all(r["sensor_noise"] == "20 dB SNR" for r in paired)
