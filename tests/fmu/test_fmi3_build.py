@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import TEST_TOML
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
@@ -17,6 +16,8 @@ from vco_cosim.cosim.config import RigConfig
 from vco_cosim.fmu.build import build_all
 
 REPO = Path(__file__).resolve().parents[2]
+#: the test library of tests/fmu/conftest.py (named here: `conftest` is ambiguous under xdist)
+TEST_TOML = Path(__file__).parent / "data" / "build.toml"
 H = 5e-5
 RCO = {"m": 1.2, "k": 1.0e6, "c": 10.95}  # the rco preset (Table 4.1)
 
