@@ -21,10 +21,12 @@ the closed-loop eigenvalues are certified stable beyond their own rounding error
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
+from scipy.linalg import lapack
 
 from vco_cosim.errors import DesignError
 
@@ -106,7 +108,7 @@ def scaled_care(A: Array, B: Array, Q: Array, R: Array) -> ScaledCare:
     s_u = pow2(1.0 / np.sqrt(np.abs(np.diag(R))))
     b_u, r_u = B * s_u[None, :], s_u[:, None] * R * s_u[None, :]
     ham = _hamiltonian(A, b_u @ np.linalg.solve(r_u, b_u.T), Q)
-    _, (scale, _) = sla.matrix_balance(ham, permute=False, separate=True)
+    scale = _balancing_scale(ham)
     rho = float(np.max(np.abs(np.linalg.eigvals(ham / scale[:, None] * scale[None, :]))))
     omega = float(pow2(rho)) if rho > 0 else 1.0
     # tau = omega t: A/omega, B/omega, Q/omega, R/omega keep P; fold 1/omega of R into s_u
@@ -162,13 +164,50 @@ def hamiltonian_schur_solution(care: ScaledCare) -> Array | None:
     g = care.B @ np.linalg.solve(care.R, care.B.T)
     ham = _hamiltonian(care.A, g, care.Q)
     try:
-        _, u, n_stable = sla.schur(ham, sort="lhp")
+        u, n_stable = _ordered_schur_vectors(ham)
         if n_stable != n:
             return None
         p_s = np.linalg.solve(u[:n, :n].T, u[n:, :n].T).T
     except (np.linalg.LinAlgError, ValueError):
         return None
     return p_s if np.all(np.isfinite(p_s)) else None
+
+
+def _balancing_scale(a: Array) -> Array:
+    """The diagonal scaling of ``sla.matrix_balance(a, permute=False, separate=True)``
+    (LAPACK dgebal, called directly: the same numbers without the wrapper's overhead)."""
+    if not np.all(np.isfinite(a)):
+        raise ValueError("array must not contain infs or NaNs")
+    _, _, _, scale, info = lapack.dgebal(a, scale=1, permute=0)
+    if info < 0:
+        raise ValueError(f"dgebal: illegal argument {-info}")
+    return np.asarray(scale, dtype=float)
+
+
+@cache
+def _gees_lwork(n: int) -> int:
+    """dgees's optimal workspace for order n (asked once, as ``sla.schur`` asks each call)."""
+    result = lapack.dgees(lambda x, y: None, np.eye(n), lwork=-1)
+    return int(result[-2][0])
+
+
+def _left_half_plane(re: float, im: float) -> bool:
+    return re < 0.0
+
+
+def _ordered_schur_vectors(a: Array) -> tuple[Array, int]:
+    """(U, number of stable eigenvalues) of the real Schur form ordered with the stable
+    eigenvalues first: ``sla.schur(a, sort="lhp")``'s U and count (LAPACK dgees, called
+    directly); LinAlgError where it fails, as there."""
+    if not np.all(np.isfinite(a)):
+        raise ValueError("array must not contain infs or NaNs")
+    n = a.shape[0]
+    _, n_stable, _, _, u, _, info = lapack.dgees(
+        _left_half_plane, a, lwork=_gees_lwork(n), sort_t=1
+    )
+    if info != 0:
+        raise np.linalg.LinAlgError(f"ordered Schur form not found (dgees info {info})")
+    return u, int(n_stable)
 
 
 def _hamiltonian(a: Array, g: Array, q: Array) -> Array:
@@ -267,7 +306,7 @@ def certified_poles(a: Array, what: str, omega: float = 1.0) -> NDArray[np.compl
     kappa ||a||, this one is not blown up by the 7 decades between the fastest and slowest
     poles of the VCO loops.  Certified: Re(lambda_i) + EIG_SAFETY n u kappa_i < 0.
     """
-    ev, vl, vr = sla.eig(a, left=True, right=True)
+    ev, vl, vr = eig_left_right(a)
     n = a.shape[0]
     dots = np.abs(np.sum(np.conj(vl) * vr, axis=0))
     kappa = np.einsum("ki,kl,li->i", np.abs(vl), np.abs(a), np.abs(vr)) / np.maximum(dots, 1e-300)
@@ -280,3 +319,38 @@ def certified_poles(a: Array, what: str, omega: float = 1.0) -> NDArray[np.compl
         )
     ev = ev * omega
     return ev[np.lexsort((ev.imag, ev.real))]
+
+
+@cache
+def _geev_lwork(n: int) -> int:
+    """dgeev's optimal workspace for order n with both eigenvector sets (asked once)."""
+    work, info = lapack.dgeev_lwork(n, compute_vl=1, compute_vr=1)
+    return max(int(work), 4 * n, 1)
+
+
+def eig_left_right(a: Array) -> tuple[NDArray[np.complex128], Array, Array]:
+    """(eigenvalues, left, right eigenvectors) of a real matrix: ``sla.eig(a, left=True,
+    right=True)`` (LAPACK dgeev, called directly; its columns paired into complex
+    vectors as scipy pairs them, real vectors where every eigenvalue is real)."""
+    a = np.asarray(a, dtype=float)
+    if not np.all(np.isfinite(a)):
+        raise ValueError("array must not contain infs or NaNs")
+    wr, wi, vl, vr, info = lapack.dgeev(
+        a, compute_vl=1, compute_vr=1, lwork=_geev_lwork(a.shape[0])
+    )
+    if info != 0:
+        raise np.linalg.LinAlgError(f"eigenvalues not found (dgeev info {info})")
+    ev = wr + 1j * wi
+    if not np.any(wi):
+        return ev, vl, vr
+    return ev, _paired(wi, vl), _paired(wi, vr)
+
+
+def _paired(wi: Array, v: Array) -> NDArray[np.complex128]:
+    """dgeev's real eigenvector columns as complex vectors: a pair (re, im) in columns
+    j, j+1 where wi_j > 0 gives v_j = re + i im, v_j+1 = re - i im."""
+    out = v.astype(complex)
+    first = np.flatnonzero(wi > 0)
+    out[:, first] = v[:, first] + 1j * v[:, first + 1]
+    out[:, first + 1] = np.conj(out[:, first])
+    return out

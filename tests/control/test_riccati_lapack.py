@@ -1,0 +1,55 @@
+"""riccati.py's direct LAPACK calls give what scipy.linalg's wrappers of the same routines
+give (the same routine on the same input in the same process: equal to the bit)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from vco_cosim.control import riccati
+
+
+def _matrices() -> list[np.ndarray]:
+    """Random matrices of the design sizes, entries over 7 decades, with complex pairs."""
+    rng = np.random.default_rng(12)
+    return [
+        rng.standard_normal((n, n)) * 10.0 ** rng.integers(-3, 4, size=(n, n))
+        for n in (1, 2, 4, 8, 10)
+        for _ in range(6)
+    ]
+
+
+@pytest.mark.parametrize("a", _matrices())
+def test_eig_left_right_is_scipys_eig(a: np.ndarray) -> None:
+    ours = riccati.eig_left_right(a)
+    for mine, theirs in zip(ours, sla.eig(a, left=True, right=True), strict=True):
+        assert mine.dtype == theirs.dtype
+        np.testing.assert_array_equal(mine, theirs)
+
+
+@pytest.mark.parametrize("a", _matrices())
+def test_schur_and_balance_are_scipys(a: np.ndarray) -> None:
+    _, u, n_stable = sla.schur(a, sort="lhp")
+    u_ours, n_ours = riccati._ordered_schur_vectors(a)
+    np.testing.assert_array_equal(u_ours, u)
+    assert n_ours == n_stable
+    _, (scale, _) = sla.matrix_balance(a, permute=False, separate=True)
+    np.testing.assert_array_equal(riccati._balancing_scale(a), scale)
+
+
+def test_complex_pair_vectors_are_conjugate_eigenvectors() -> None:
+    a = np.array([[0.0, 1.0], [-4.0, -0.4]])  # eigenvalues -0.2 +- 1.99i
+    ev, vl, vr = riccati.eig_left_right(a)
+    assert ev[0].imag > 0 and ev[1] == np.conj(ev[0])
+    np.testing.assert_allclose(a @ vr, vr * ev, atol=1e-13)  # backward stable: ~n u ||a|| = 2e-15
+    np.testing.assert_allclose(
+        vl.conj().T @ a, ev[:, None] * vl.conj().T, atol=1e-13
+    )  # backward stable: ~n u ||a|| = 2e-15
+
+
+def test_non_finite_input_is_refused_as_by_scipy() -> None:
+    with pytest.raises(ValueError):
+        riccati.eig_left_right(np.array([[np.nan]]))
+    with pytest.raises(ValueError):
+        riccati._ordered_schur_vectors(np.array([[np.inf]]))
