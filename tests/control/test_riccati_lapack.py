@@ -53,3 +53,20 @@ def test_non_finite_input_is_refused_as_by_scipy() -> None:
         riccati.eig_left_right(np.array([[np.nan]]))
     with pytest.raises(ValueError):
         riccati._ordered_schur_vectors(np.array([[np.inf]]))
+
+
+def test_one_input_solve_is_lapacks_to_one_rounding() -> None:
+    """X / R for R 1 x 1: dgesv's result up to the rounding of one division (1 ulp)."""
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        r = np.array([[np.exp(rng.uniform(-30, 30))]])
+        x = rng.standard_normal((1, 6)) * np.exp(rng.uniform(-30, 30))
+        np.testing.assert_allclose(riccati.solve_r(r, x), np.linalg.solve(r, x), rtol=4e-16)
+
+
+def test_solve_r_leaves_singular_and_larger_r_to_lapack() -> None:
+    with pytest.raises(np.linalg.LinAlgError):
+        riccati.solve_r(np.zeros((1, 1)), np.ones((1, 2)))
+    r = np.array([[2.0, 1.0], [1.0, 3.0]])
+    x = np.arange(6.0).reshape(2, 3)
+    np.testing.assert_array_equal(riccati.solve_r(r, x), np.linalg.solve(r, x))

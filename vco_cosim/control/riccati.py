@@ -107,7 +107,7 @@ def scaled_care(A: Array, B: Array, Q: Array, R: Array) -> ScaledCare:
     """Time, input and state scaling of the CARE (module docstring, step 1)."""
     s_u = pow2(1.0 / np.sqrt(np.abs(np.diag(R))))
     b_u, r_u = B * s_u[None, :], s_u[:, None] * R * s_u[None, :]
-    ham = _hamiltonian(A, b_u @ np.linalg.solve(r_u, b_u.T), Q)
+    ham = _hamiltonian(A, b_u @ solve_r(r_u, b_u.T), Q)
     scale = _balancing_scale(ham)
     rho = float(np.max(np.abs(np.linalg.eigvals(ham / scale[:, None] * scale[None, :]))))
     omega = float(pow2(rho)) if rho > 0 else 1.0
@@ -161,7 +161,7 @@ def hamiltonian_schur_solution(care: ScaledCare) -> Array | None:
     method), G = B R^-1 B'; None if H has not n stable eigenvalues or U11 is singular.
     Only a starting point: :func:`solve_scaled` refines and accepts it by its backward error."""
     n = care.A.shape[0]
-    g = care.B @ np.linalg.solve(care.R, care.B.T)
+    g = care.B @ solve_r(care.R, care.B.T)
     ham = _hamiltonian(care.A, g, care.Q)
     try:
         u, n_stable = _ordered_schur_vectors(ham)
@@ -210,6 +210,14 @@ def _ordered_schur_vectors(a: Array) -> tuple[Array, int]:
     return u, int(n_stable)
 
 
+def solve_r(r: Array, x: Array) -> Array:
+    """R^-1 X; for one input (R 1 x 1) X times 1/R, what LAPACK's dgesv computes there
+    (OpenBLAS's triangular solve multiplies by the inverted pivot), without its overhead."""
+    if r.shape == (1, 1) and r[0, 0] != 0.0 and np.isfinite(r[0, 0]):
+        return x * (1.0 / r[0, 0])
+    return np.linalg.solve(r, x)
+
+
 def _hamiltonian(a: Array, g: Array, q: Array) -> Array:
     """H = [[A, -G], [-Q, -A']] (what np.block builds, without its overhead)."""
     n = a.shape[0]
@@ -232,8 +240,8 @@ def solve_care_scaled(
     if not eta < BACKWARD_TOL:
         raise DesignError(f"{what}: backward error {eta:.3g} exceeds {BACKWARD_TOL:g}")
     p = care.solution_to_original(p_s)
-    k = -np.linalg.solve(R, B.T @ p)
-    a_cl = care.A - care.B @ np.linalg.solve(care.R, care.B.T @ p_s)
+    k = -solve_r(R, B.T @ p)
+    a_cl = care.A - care.B @ solve_r(care.R, care.B.T @ p_s)
     poles = certified_poles(a_cl, what, care.omega)
     return CareSolution(p, k, poles, eta, care.t, care.omega)
 
@@ -256,7 +264,7 @@ def refine(care: ScaledCare, p: Array, max_steps: int = 8) -> Array:
 
 def _newton_step(a: Array, b: Array, q: Array, r: Array, p: Array) -> Array:
     """One Newton-Kleinman step: solve (A + B K)' P+ + P+ (A + B K) + Q + K' R K = 0."""
-    k = -np.linalg.solve(r, b.T @ p)
+    k = -solve_r(r, b.T @ p)
     a_cl = a + b @ k
     try:
         p_new = sla.solve_continuous_lyapunov(a_cl.T, -(q + k.T @ r @ k))
@@ -274,7 +282,7 @@ def backward_error(A: Array, B: Array, Q: Array, R: Array, P: Array) -> float:
     Laub, IEEE TAC 40(7), 1995).  Meaningful only in coordinates where the four terms are
     of comparable size, which is why it is evaluated after :func:`scaled_care`.
     """
-    g = B @ np.linalg.solve(R, B.T)
+    g = B @ solve_r(R, B.T)
     pa = P @ A
     res = pa + pa.T - P @ g @ P + Q
     n_p = np.linalg.norm(P)
