@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg as sla
 
 from vco_cosim.control.design import design_controller
 from vco_cosim.cosim.config import RigConfig
@@ -102,7 +103,50 @@ def test_the_kernel_loss_is_loss_418_of_the_rows(noise_std) -> None:
     for ctrl in (LQR_MANUAL, OTHER):
         ref = _loss_418_of_rows(fast_loss.loss_outputs(lin, ctrl, 0.2, seed=3))
         (got,) = fast_loss.closed_loop_losses(lin, [ctrl], 0.2, seed=3)
-        assert got == pytest.approx(ref, rel=_sum_order_tol(4000))
+        assert got == pytest.approx(ref, rel=_loop_rounding_tol(lin, ctrl, 4000))
+
+
+def _loop_rounding_tol(lin: LinearRig, ctrl, n: int) -> float:
+    """How far two evaluations of one closed loop that group its sums otherwise (dss_loss:
+    the closed-loop matrix; dss_split_loss: rig and controller apart) may differ in (4.18).
+
+    Each step is exact for the loop's data perturbed by gamma_m ~ m u relative (m terms per
+    sum, Higham 3.5); the error so put into the state at step j reaches step k through
+    A^(k-j), so the states' relative error stays below gamma_m sum_k ||A^k|| (in the
+    balanced coordinates, where the states are of one scale), the quadratic loss's twice
+    that; x10 for both kernels and the sum order. From the problem: ~1e-8 for these loops
+    (spectral radius 0.9999, sum ~3e5), against ~1e-15 found."""
+    a = lin.model.close(ctrl)[0]
+    balanced, _ = sla.matrix_balance(a, permute=False)
+    m = a.shape[0] + 3
+    amp, power = 0.0, np.eye(a.shape[0])
+    for _ in range(n):
+        amp += np.linalg.norm(power)
+        power = power @ balanced
+    return 10 * 2 * m * np.finfo(float).eps / 2 * amp + _sum_order_tol(n)
+
+
+@pytest.mark.parametrize("noise_std", [0.0, 0.3])
+def test_the_split_loops_give_the_closed_loop_matrixs_loss(noise_std, monkeypatch) -> None:
+    """dss_split_loss (rig and controller apart, without LinearRig.close) gives the loss of
+    dss_loss on the closed-loop matrix, to the rounding of the loop."""
+    lin = linear_rig(noise_std)
+    split = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=8)
+    monkeypatch.setattr(fast_loss, "_split_kernel", lambda: None)
+    whole = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=8)
+    for ctrl, got, ref in zip((LQR_MANUAL, OTHER), split, whole, strict=True):
+        assert got == pytest.approx(ref, rel=_loop_rounding_tol(lin, ctrl, 4000))
+
+
+def test_the_split_loops_need_no_closed_loop_matrix(monkeypatch) -> None:
+    lin = linear_rig()
+    expected = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=2)
+
+    def no_close(controller):
+        raise AssertionError("the split kernel closes the loop itself")
+
+    monkeypatch.setattr(type(lin.model), "close", lambda self, c: no_close(c))
+    assert fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=2) == expected
 
 
 @pytest.mark.parametrize("noise_std", [0.0, 0.3])
@@ -128,7 +172,7 @@ def test_other_loop_sizes_give_the_rows_loss_too() -> None:
     lin = linear_rig(preset="structure5")
     ref = _loss_418_of_rows(fast_loss.loss_outputs(lin, LQR_MANUAL, 0.2, seed=5))
     got = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, LQR_MANUAL], 0.2, seed=5)
-    assert got[0] == got[1] == pytest.approx(ref, rel=_sum_order_tol(4000))
+    assert got[0] == got[1] == pytest.approx(ref, rel=_loop_rounding_tol(lin, LQR_MANUAL, 4000))
 
 
 def test_a_diverging_loop_has_infinite_loss_and_leaves_its_partner() -> None:
@@ -153,6 +197,7 @@ def test_loops_the_kernel_does_not_cover_take_the_rows(monkeypatch) -> None:
     """Where the measured acceleration is not acceleration_true + n_k exactly (another
     sensor model), the loss comes from the general rows, the same value to rounding."""
     lin = linear_rig(0.3)
+    monkeypatch.setattr(fast_loss, "_split_kernel", lambda: None)  # the closed-loop matrix
     fast = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=3)
     monkeypatch.setattr(fast_loss, "_noise_is_added", lambda system: False)
     general = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=3)

@@ -6,11 +6,15 @@
   ``dss.c`` in the same order;
 - the disturbance of a seed is drawn once: with common random numbers the two SPSA
   evaluations of an iteration (θ ± cΔ) share one record;
-- :func:`closed_loop_losses` runs those two closed loops in ONE kernel call (``dss_loss``),
-  interleaved, each explicitly vectorised across its rows (2 lanes, or 4 with AVX: the
-  same values, and the same as two calls), and sums y² and u² of (4.18) in C, in sample
-  order, without writing the rows (``loss_418`` takes BLAS's ``ddot``, whose order
-  depends on the BLAS kernel: the two differ in the last bits, <= n u relative).
+- :func:`closed_loop_losses` runs those two closed loops in ONE kernel call, interleaved,
+  each explicitly vectorised across its rows (2 lanes, or 4 with AVX: the same values, and
+  the same as two calls), and sums y² and u² of (4.18) in C, in sample order, without
+  writing the rows. For the linear rig it runs ``dss_split_loss``: rig and controller
+  apart, the rank-one couplings of the closed-loop matrix applied through the scalars u and
+  y (0.6x the products, no ``LinearRig.close``); otherwise ``dss_loss`` on the closed-loop
+  matrix. The two group the sums otherwise: they, and ``loss_418`` of the rows (BLAS's
+  ``ddot``), differ by the loop's rounding (tests/tuning/test_fast_loss.py derives the
+  bound from the loop).
 """
 
 from __future__ import annotations
@@ -25,7 +29,13 @@ from typing import Any
 import numpy as np
 
 from vco_cosim.ckernel import kernel_function
-from vco_cosim.tuning.linear_rig import OUTPUTS, LinearRig, simulate_linear
+from vco_cosim.tuning.linear_rig import (
+    OUTPUTS,
+    LinearRig,
+    SampledRig,
+    controller_matrices,
+    simulate_linear,
+)
 
 SOURCE = Path(__file__).with_name("c") / "dss_loop.c"
 _PD = POINTER(c_double)
@@ -48,6 +58,14 @@ def _loss_kernel() -> Any | None:
     pp = POINTER(_PD)
     args = [c_long] * 4 + [pp] * 3 + [_PD] * 2 + [c_double, _PD, POINTER(c_long)]
     return kernel_function(SOURCE, "dss_loop", "dss_loss", [*args, POINTER(c_int), c_long], "-O3")
+
+
+@cache
+def _split_kernel() -> Any | None:
+    """The compiled dss_split_loss (the loss sums of one or two loops from their parts)."""
+    args = [c_long] * 4 + [_PD] + [POINTER(_PD)] * 2 + [_PD] * 2 + [c_double, _PD]
+    return kernel_function(SOURCE, "dss_loop", "dss_split_loss", [*args, POINTER(c_long),
+                           POINTER(c_int), c_long], "-O3")  # fmt: skip
 
 
 class _LastSignals:
@@ -107,8 +125,11 @@ def closed_loop_losses(
 ) -> list[float]:  # fmt: skip
     """(4.18) (1/N)(W_y Σ y² + W_u Σ u²) of each controller's closed loop on the SAME
     record of ``seed`` (inf after a divergence); one or two controllers per kernel call."""
-    fn = _loss_kernel()
     n = lin.n_steps(duration)
+    split = _split_losses(lin, controllers, n, seed, weights)
+    if split is not None:
+        return split
+    fn = _loss_kernel()
     systems = [lin.model.close(ctrl) for ctrl in controllers]
     if fn is None or not _fits(systems):
         return [_loss_of_rows(loss_outputs(lin, c, duration, seed), weights) for c in controllers]
@@ -126,10 +147,77 @@ def closed_loop_losses(
     )  # fmt: skip
     if status != 0:  # sizes out of the kernel's range: one at a time, the general way
         return [_loss_of_rows(loss_outputs(lin, c, duration, seed), weights) for c in controllers]
+    return _losses(sums, stopped, n, weights)
+
+
+def _split_losses(
+    lin: LinearRig, controllers: list[Any], n: int, seed: int, weights: tuple[float, float]
+) -> list[float] | None:
+    """:func:`closed_loop_losses` by dss_split_loss (the loops from the rig's and the
+    controllers' matrices, not from ``LinearRig.close``); None where it does not apply."""
+    fn, rig = _split_kernel(), lin.model
+    if fn is None or not isinstance(rig, SampledRig) or not 1 <= len(controllers) <= 2:
+        return None
+    parts = [controller_matrices(c) for c in controllers]
+    if len({p[0].shape[0] for p in parts}) != 1:
+        return None
+    d, noise = _SIGNALS.get(lin, n, seed)
+    m, nr, nc = len(parts), rig.order, parts[0][0].shape[0]
+    rig_buf = _rig_parts(rig)
+    ctl = [_controller_parts(*p) for p in parts]
+    states = [np.zeros(_even_above(nr) + _even_above(nc)) for _ in range(m)]
+    sums = np.zeros(2 * m)
+    k_stop, stopped = (c_long * m)(), (c_int * m)()
+    status = fn(
+        n, m, nr, nc, rig_buf.ctypes.data_as(_PD), (_PD * m)(*(_ptr(c) for c in ctl)),
+        (_PD * m)(*(_ptr(x) for x in states)), d.ctypes.data_as(_PD),
+        None if noise is None else noise.ctypes.data_as(_PD), float(lin.divergence_bound),
+        sums.ctypes.data_as(_PD), k_stop, stopped, LANES,
+    )  # fmt: skip
+    if status != 0:
+        return None
+    return _losses(sums, stopped, n, weights)
+
+
+def _ptr(a: np.ndarray) -> Any:
+    return a.ctypes.data_as(_PD)
+
+
+def _even_above(n: int) -> int:
+    """The rows of a part in dss_split_loss: n + 1 (the output row), rounded up to 4s."""
+    return (n + 4) // 4 * 4
+
+
+def _rig_parts(rig: SampledRig) -> np.ndarray:
+    """dss_split_loss's rig columns [A; c_a A] (one per state), then those of d_k, d_{k+1}
+    and u: [b; c_a b] (as LinearRig.close reads the rig: B's columns u, d_k, d_{k+1}, the
+    acceleration row 2 of C), rows zero-padded, column after column."""
+    a, b, c_a = rig.A, rig.B, rig.C[2]
+    cols = np.hstack([a, b[:, 1:3], b[:, :1]])
+    return _with_output_row(cols, c_a @ cols, _even_above(a.shape[0]))
+
+
+def _controller_parts(ac: np.ndarray, bc: np.ndarray, cc: np.ndarray, dc: np.ndarray) -> np.ndarray:
+    """dss_split_loss's controller columns [Ac; cc Ac] (one per state), [bc; cc bc], then dc."""
+    cols = np.hstack([ac, bc])
+    block = _with_output_row(cols, cc[0] @ cols, _even_above(ac.shape[0]))
+    return np.concatenate([block, dc[0]])
+
+
+def _with_output_row(cols: np.ndarray, out_row: np.ndarray, rows: int) -> np.ndarray:
+    """The columns of [cols; out_row], zero-padded to ``rows`` rows, column after column."""
+    n, m = cols.shape
+    block = np.zeros((m, rows))
+    block[:, :n], block[:, n] = cols.T, out_row
+    return block.ravel()
+
+
+def _losses(sums: np.ndarray, stopped: Any, n: int, weights: tuple[float, float]) -> list[float]:
+    """(4.18) of each system from its sums (inf where it stopped)."""
     w_y, w_u = weights
     return [
         math.inf if stopped[s] else float((w_y * sums[2 * s] + w_u * sums[2 * s + 1]) / n)
-        for s in range(m)
+        for s in range(len(sums) // 2)
     ]
 
 

@@ -209,3 +209,143 @@ int dss_loss(long n, long m, long nx, long np, const double *const *Mt,
     run_v2(n, m, nx, np, Mt, Et, x, d, noise, bound, sums, k_stop, stopped);
     return 0;
 }
+
+/*
+ * dss_split_loss - dss_loss for closed loops of vco_cosim.tuning.linear_rig built from
+ * their parts, a rig (r' = A r + b_0 d_k + b_1 d_{k+1} + b_u u, acceleration a = c_a r)
+ * and a SISO controller (xi' = Ac xi + bc y, u = cc xi + dc y), y = a + n_k:
+ *
+ *     u_k = dc y_k + s_k,
+ *     [r; a]_{k+1} = [A; c_a A] r_k + [b_0; c_a b_0] d_k + [b_1; c_a b_1] d_{k+1}
+ *                    + [b_u; c_a b_u] u_k,
+ *     [xi; s]_{k+1} = [Ac; cc Ac] xi_k + [bc; cc bc] y_k        (s_k = cc xi_k).
+ *
+ * The loop of LinearRig.close's (A, B, C, D) with the rank-one couplings of its matrix
+ * applied through the scalars u and y: 51 instead of 72 vector products per step for the
+ * RCO (6 rig + 4 controller states), and the outputs of the next step come with the state
+ * (one row more each), so the chain from one step to the next is u alone. Sums grouped
+ * otherwise than dss_loss's: the numbers differ from its by rounding (each system's own
+ * arithmetic, the same whatever m and the lanes: no sum across lanes).
+ * Layout: the rig's rows [r; a] zero-padded to rp (a multiple of 4, > nr), its columns [A; c_a A]
+ * (nr of them), then the d_k, d_{k+1} and u columns: rig[j*rp + i]; the controller's
+ * rows [xi; s] padded to cp (a multiple of 4, > nc), columns nc, then y, then dc: ctl[s][j*cp + i],
+ * ctl[s][(nc + 1) cp] = dc; state[s] = [r, a, pad, xi, s, pad] (rp + cp), zero on entry.
+ * Stops, sums and the return value as dss_loss.
+ */
+#define SPLIT_STEP(NAME, VT, W, ATTR)                                                       \
+    static inline ATTR int NAME(const long nr, const long rp, const long nc, const long cp, \
+                                const double *restrict rig, const double *restrict ctl,     \
+                                double *restrict z, double e0, double e1, double e2,        \
+                                int noisy, double bound, double *restrict sums) {           \
+        const double *Mu = rig + (nr + 2) * rp, dc = ctl[(nc + 1) * cp];                    \
+        double *restrict r = z, *restrict xi = z + rp;                                      \
+        VT rn[NMAX / W], xn[NMAX / W], t, w;                                                \
+        const double a = r[nr], y = noisy ? a + e2 : a, u = dc * y + xi[nc];                \
+        long b, j;                                                                          \
+        if (!isfinite(a) || !isfinite(y) || !isfinite(u) || fabs(a) > bound) return 1;     \
+        sums[0] += y * y;                                                                   \
+        sums[1] += u * u;                                                                   \
+        /* the terms known first first, the coupling through u last */                      \
+        _Pragma("GCC unroll 16") for (b = 0; b < rp / W; b++) {                             \
+            memcpy(&t, rig + nr * rp + W * b, sizeof t);                                    \
+            memcpy(&w, rig + (nr + 1) * rp + W * b, sizeof w);                              \
+            rn[b] = t * e0 + w * e1;                                                        \
+        }                                                                                   \
+        _Pragma("GCC unroll 16") for (j = 0; j < nr; j++) {                                 \
+            const double rj = r[j];                                                         \
+            _Pragma("GCC unroll 16") for (b = 0; b < rp / W; b++) {                         \
+                memcpy(&t, rig + j * rp + W * b, sizeof t);                                 \
+                rn[b] += t * rj;                                                            \
+            }                                                                               \
+        }                                                                                   \
+        _Pragma("GCC unroll 16") for (b = 0; b < cp / W; b++) xn[b] = (VT){0.0};            \
+        _Pragma("GCC unroll 16") for (j = 0; j < nc; j++) {                                 \
+            const double xj = xi[j];                                                        \
+            _Pragma("GCC unroll 16") for (b = 0; b < cp / W; b++) {                         \
+                memcpy(&t, ctl + j * cp + W * b, sizeof t);                                 \
+                xn[b] += t * xj;                                                            \
+            }                                                                               \
+        }                                                                                   \
+        _Pragma("GCC unroll 16") for (b = 0; b < cp / W; b++) {                             \
+            memcpy(&t, ctl + nc * cp + W * b, sizeof t);                                    \
+            xn[b] += t * y;                                                                 \
+            memcpy(xi + W * b, xn + b, sizeof t);                                           \
+        }                                                                                   \
+        _Pragma("GCC unroll 16") for (b = 0; b < rp / W; b++) {                             \
+            memcpy(&t, Mu + W * b, sizeof t);                                               \
+            rn[b] += t * u;                                                                 \
+            memcpy(r + W * b, rn + b, sizeof t);                                            \
+        }                                                                                   \
+        return 0;                                                                           \
+    }
+
+#define SPLIT_LOOP(NAME, STEP, ATTR)                                                        \
+    static inline ATTR void NAME(long n, const long m, const long nr, const long rp,        \
+                                 const long nc, const long cp, const double *rig,           \
+                                 const double *const *ctl, double *const *state,            \
+                                 const double *restrict d, const double *restrict noise,    \
+                                 double bound, double *restrict sums,                       \
+                                 long *restrict k_stop, int *restrict stopped) {            \
+        long k, s;                                                                          \
+        int alive = (int)m;                                                                 \
+        for (k = 0; k < n && alive > 0; k++) {                                              \
+            const double e0 = d[k], e1 = d[k + 1], e2 = noise ? noise[k] : 0.0;             \
+            for (s = 0; s < m; s++) {                                                       \
+                if (stopped[s]) continue;                                                   \
+                if (STEP(nr, rp, nc, cp, rig, ctl[s], state[s], e0, e1, e2, noise != 0,     \
+                         bound, sums + 2 * s)) {                                            \
+                    stopped[s] = 1;                                                         \
+                    k_stop[s] = k;                                                          \
+                    alive--;                                                                \
+                }                                                                           \
+            }                                                                               \
+        }                                                                                   \
+    }
+
+/* The RCO pair (6 rig + 4 controller states: 8 + 8 rows) unrolled, any other size too. */
+#define SPLIT_RUN(NAME, LOOP, ATTR)                                                         \
+    ATTR static void NAME(long n, long m, long nr, long rp, long nc, long cp,               \
+                          const double *rig, const double *const *ctl,                      \
+                          double *const *state, const double *d, const double *noise,       \
+                          double bound, double *sums, long *k_stop, int *stopped) {         \
+        if (nr == 6 && nc == 4 && rp == 8 && cp == 8 && m == 2)                             \
+            LOOP(n, 2, 6, 8, 4, 8, rig, ctl, state, d, noise, bound, sums, k_stop,          \
+                 stopped);                                                                  \
+        else                                                                                \
+            LOOP(n, m, nr, rp, nc, cp, rig, ctl, state, d, noise, bound, sums, k_stop,      \
+                 stopped);                                                                  \
+    }
+
+SPLIT_STEP(split_step_v2, v2d, 2, INLINE)
+SPLIT_LOOP(split_loop_v2, split_step_v2, INLINE)
+SPLIT_RUN(split_run_v2, split_loop_v2, )
+
+#ifdef HAVE_V4
+SPLIT_STEP(split_step_v4, v4d, 4, AVX)
+SPLIT_LOOP(split_loop_v4, split_step_v4, AVX)
+SPLIT_RUN(split_run_v4, split_loop_v4, __attribute__((target("avx"))))
+#endif
+
+/* Rows padded to rp, cp: multiples of 4 above nr and nc; lanes as dss_loss. */
+int dss_split_loss(long n, long m, long nr, long nc, const double *rig,
+                   const double *const *ctl, double *const *state, const double *restrict d,
+                   const double *restrict noise, double bound, double *restrict sums,
+                   long *restrict k_stop, int *restrict stopped, long lanes) {
+    const long rp = (nr + 4) / 4 * 4, cp = (nc + 4) / 4 * 4;
+    long s;
+    if (nr < 1 || nc < 0 || rp > NMAX || cp > NMAX || m < 1 || m > 2) return 2;
+    for (s = 0; s < m; s++) {
+        stopped[s] = 0;
+        k_stop[s] = n;
+        sums[2 * s] = sums[2 * s + 1] = 0.0;
+    }
+#ifdef HAVE_V4
+    if (lanes != 2 && __builtin_cpu_supports("avx")) {
+        split_run_v4(n, m, nr, rp, nc, cp, rig, ctl, state, d, noise, bound, sums, k_stop,
+                     stopped);
+        return 0;
+    }
+#endif
+    split_run_v2(n, m, nr, rp, nc, cp, rig, ctl, state, d, noise, bound, sums, k_stop, stopped);
+    return 0;
+}
