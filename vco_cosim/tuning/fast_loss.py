@@ -163,7 +163,7 @@ def _split_losses(
         return None
     d, noise = _SIGNALS.get(lin, n, seed)
     m, nr, nc = len(parts), rig.order, parts[0][0].shape[0]
-    rig_buf = _rig_parts(rig)
+    rig_buf = _RIG_PARTS.get(rig)
     ctl = [_controller_parts(*p) for p in parts]
     states = [np.zeros(_even_above(nr) + _even_above(nc)) for _ in range(m)]
     sums = np.zeros(2 * m)
@@ -188,6 +188,19 @@ def _even_above(n: int) -> int:
     return (n + 4) // 4 * 4
 
 
+class _RigParts:
+    """:func:`_rig_parts` of the last rig asked for (the tuning closes loops on one rig)."""
+
+    def __init__(self) -> None:
+        self.rig: SampledRig | None = None
+        self.parts = np.empty(0)
+
+    def get(self, rig: SampledRig) -> np.ndarray:
+        if self.rig is not rig:
+            self.rig, self.parts = rig, _rig_parts(rig)
+        return self.parts
+
+
 def _rig_parts(rig: SampledRig) -> np.ndarray:
     """dss_split_loss's rig columns [A; c_a A] (one per state), then those of d_k, d_{k+1}
     and u: [b; c_a b] (as LinearRig.close reads the rig: B's columns u, d_k, d_{k+1}, the
@@ -195,6 +208,9 @@ def _rig_parts(rig: SampledRig) -> np.ndarray:
     a, b, c_a = rig.A, rig.B, rig.C[2]
     cols = np.hstack([a, b[:, 1:3], b[:, :1]])
     return _with_output_row(cols, c_a @ cols, _even_above(a.shape[0]))
+
+
+_RIG_PARTS = _RigParts()
 
 
 def _controller_parts(ac: np.ndarray, bc: np.ndarray, cc: np.ndarray, dc: np.ndarray) -> np.ndarray:
