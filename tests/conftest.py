@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
+# The CLI's one BLAS thread (vco_cosim.cli.one_blas_thread) for the tests that call the
+# library directly, before anything imports numpy: the suite's matrices are small.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from vco_cosim.paths import fmus_dir, repo_root
 

@@ -253,3 +253,20 @@ def test_the_command_table_matches_each_module_and_its_help_works(command, capsy
         main([command.name, "--help"])
     assert exit_.value.code == 0
     assert capsys.readouterr().out.startswith(f"usage: vco-cosim {command.name} ")
+
+
+@pytest.mark.parametrize(("preset", "expected"), [(None, "1"), ("2", "2")])
+def test_every_command_starts_numpy_with_one_blas_thread_unless_told(preset, expected) -> None:
+    """`reproduce` (no id: the list) does linear algebra and gets one BLAS thread too; a
+    user's own OPENBLAS_NUM_THREADS stands."""
+    code = (
+        "import os\nfrom vco_cosim.cli import main\nmain(['reproduce'])\n"
+        "print(os.environ['OPENBLAS_NUM_THREADS'])"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if preset is not None:
+        env["OPENBLAS_NUM_THREADS"] = preset
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
+    )
+    assert proc.stdout.splitlines()[-1] == expected

@@ -39,9 +39,6 @@ class Command(NamedTuple):
     name: str
     module: str
     help: str
-    #: no linear algebra, or only on matrices too small for BLAS threads: one BLAS thread
-    #: starts faster (inspect ~1.4x CPU) and no idle pool spins beside the run's worker
-    light: bool = False
 
 
 #: The commands, in the order `vco-cosim --help` lists them (a test checks that each entry
@@ -52,27 +49,22 @@ COMMANDS: tuple[Command, ...] = (
         "demo",
         "the main job on built-in defaults: LQR-Manual on the RCO rig under white noise",
     ),
-    Command(
-        "fmus", "fmus", "list the library FMUs with their roles, ports and parameters", light=True
-    ),
+    Command("fmus", "fmus", "list the library FMUs with their roles, ports and parameters"),
     Command(
         "inspect",
         "inspect",
         "show the variables, causalities, FMI types and default experiment of any FMU",
-        light=True,
     ),
     Command("build-fmus", "build_fmus", BUILD_FMUS_HELP),
     Command(
         "presets",
         "presets",
         "list the structure, actuator and rig presets a config can name",
-        light=True,
     ),
     Command(
         "run",
         "run",
         "run one rig configuration (TOML) and write time series, summary and plots",
-        light=True,
     ),
     Command(
         "frf",
@@ -127,6 +119,18 @@ DEFAULT_COMMAND = "demo"
 def command_module(command: Command) -> ModuleType:
     """The module of ``command`` (imported now, with its dependencies)."""
     return importlib.import_module(f"vco_cosim.commands.{command.module}")
+
+
+def one_blas_thread() -> None:
+    """One OpenBLAS thread unless the user set OPENBLAS_NUM_THREADS (before numpy loads).
+
+    Every matrix here is small (tens of states at most): a BLAS thread pool costs more than
+    it gives, its waiting threads spin beside the worker processes (beyond4.8's 2416 exact
+    E[J] evaluations: 15.7 s CPU with the pool, 4.2 s without), and inspect starts ~1.4x
+    faster.
+    """
+    if "numpy" not in sys.modules:
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 def _chosen(argv: Sequence[str]) -> Command | None:
@@ -237,8 +241,7 @@ def _run(argv: Sequence[str] | None, label: list[str]) -> int:
     if not argv:
         argv = [DEFAULT_COMMAND]
     chosen = _chosen(argv)
-    if chosen is not None and chosen.light and "numpy" not in sys.modules:
-        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy starts its pool
+    one_blas_thread()
     parser, module = build_parser(chosen)
     args = parser.parse_args(argv)
     if args.command is None:
