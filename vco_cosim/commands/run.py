@@ -10,7 +10,7 @@ SPSA iteration), ``adaptation_evaluations.csv`` (L̂ (5.7) per m-sample evaluati
 
 ``--controller FILE`` runs a controller.json of `vco-cosim design` instead of designing one:
 a state-space block, or an smc / adaptive-lqr law stored as its kernel parameters, which
-runs in the C kernel (:mod:`vco_cosim.control.kernel_block`; such a law has no Python
+runs in the C kernel (:mod:`vco_cosim.cosim.kernel_block`; such a law has no Python
 history, so an adaptive-lqr file writes no adaptation tables).
 
 The record is streamed to its file while the run goes (memory does not grow with the
@@ -265,7 +265,7 @@ def load_run_controller(path: Path) -> Any:
 
     controller = load_exportable(path)
     if isinstance(controller, StoredKernel):
-        from vco_cosim.control.kernel_block import KernelBlock
+        from vco_cosim.cosim.kernel_block import KernelBlock
 
         return KernelBlock(controller)
     return controller

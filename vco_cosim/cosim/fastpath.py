@@ -218,7 +218,7 @@ def window_runner(ctrl: KernelController, controller: Any, run: Any) -> Any:
     status tuple) wrapped for VCO-LQR-A: the kernel runs the observer, the Python block
     closes every evaluation of m samples (with the kernel's sum of y²: NLSPSA, its guard)
     and hands the kernel the next gain, so ``history``/``evaluations`` come out as from the
-    Python loop. Other kinds, and a law with no Python block (control/kernel_block.py:
+    Python loop. Other kinds, and a law with no Python block (cosim/kernel_block.py:
     the kernel tunes itself): ``run`` itself."""
     if not ctrl.adaptive or not hasattr(controller, "close_window"):
         return run

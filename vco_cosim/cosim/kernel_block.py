@@ -39,7 +39,7 @@ class KernelBlock:
 
     def _loaded(self) -> Any:
         if self._kernel is None:
-            from vco_cosim.cosim import fastpath
+            from vco_cosim.cosim import fastpath  # the compiled loop's library holds the kernel
 
             lib = fastpath.load_library()
             if lib is None:

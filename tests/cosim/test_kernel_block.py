@@ -1,4 +1,4 @@
-"""control/kernel_block.py: a stored smc / adaptive-lqr law stepped in its C kernel equals
+"""cosim/kernel_block.py: a stored smc / adaptive-lqr law stepped in its C kernel equals
 the Python block it was designed as."""
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ import pytest
 
 from vco_cosim.control import cexport
 from vco_cosim.control.design import design_controller
-from vco_cosim.control.kernel_block import KernelBlock
 from vco_cosim.cosim import fastpath
+from vco_cosim.cosim.kernel_block import KernelBlock
 from vco_cosim.export.stored import StoredKernel
 
 TS = 5e-5
