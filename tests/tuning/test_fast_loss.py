@@ -157,15 +157,19 @@ def test_a_pair_in_one_call_is_two_calls_bit_for_bit(noise_std) -> None:
     assert pair == singles and pair[0] != pair[1]
 
 
-def test_two_and_four_lanes_give_the_same_numbers(monkeypatch) -> None:
-    """The AVX copy (4 lanes, where the CPU has it) adds the same products in the same
-    order as the 2-lane copy: element-wise IEEE arithmetic, no fused multiply-add."""
-    lin = linear_rig(0.3)
+@pytest.mark.parametrize("noise_std", [0.0, 0.3])
+def test_two_four_and_eight_lanes_give_the_same_numbers(monkeypatch, noise_std) -> None:
+    """The AVX copy (4 lanes) and the AVX-512 copies (8 lanes; the RCO pair's with its
+    matrices in registers), where the CPU has them, add the same products in the same order
+    as the 2-lane copy: element-wise IEEE arithmetic, no fused multiply-add."""
+    lin = linear_rig(noise_std)
     found = {}
-    for lanes in (2, 4):
+    for lanes in (2, 4, 8):
         monkeypatch.setattr(fast_loss, "LANES", lanes)
-        found[lanes] = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=4)
-    assert found[2] == found[4]
+        pair = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=4)
+        found[lanes] = [*pair, *fast_loss.closed_loop_losses(lin, [OTHER], 0.2, seed=4)]
+    assert found[2] == found[4] == found[8]
+    assert found[2][1] == found[2][2]
 
 
 def test_other_loop_sizes_give_the_rows_loss_too() -> None:

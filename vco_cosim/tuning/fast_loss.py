@@ -7,7 +7,8 @@
 - the disturbance of a seed is drawn once: with common random numbers the two SPSA
   evaluations of an iteration (θ ± cΔ) share one record;
 - :func:`closed_loop_losses` runs those two closed loops in ONE kernel call, interleaved,
-  each explicitly vectorised across its rows (2 lanes, or 4 with AVX: the same values, and
+  each explicitly vectorised across its rows (2 lanes, 4 with AVX, 8 with AVX-512 where
+  the rig and the controller are one vector per column: the same values, and
   the same as two calls), and sums y² and u² of (4.18) in C, in sample order, without
   writing the rows. For the linear rig it runs ``dss_split_loss``: rig and controller
   apart, the rank-one couplings of the closed-loop matrix applied through the scalars u and
@@ -39,7 +40,8 @@ from vco_cosim.tuning.linear_rig import (
 
 SOURCE = Path(__file__).with_name("c") / "dss_loop.c"
 _PD = POINTER(c_double)
-#: vector lanes of dss_loss: 0 the widest the CPU has (2 or 4: the same numbers)
+#: vector lanes of dss_loss and dss_split_loss: 0 the widest the CPU has (2, 4 or, for
+#: dss_split_loss, 8 with AVX-512: the same numbers)
 LANES = 0
 #: the outputs the loss needs, after acceleration_true (the divergence check's row)
 LOSS_ROWS = [OUTPUTS.index(c) for c in ("acceleration_true", "acceleration", "control")]

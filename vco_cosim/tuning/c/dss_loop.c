@@ -324,9 +324,87 @@ SPLIT_RUN(split_run_v2, split_loop_v2, )
 SPLIT_STEP(split_step_v4, v4d, 4, AVX)
 SPLIT_LOOP(split_loop_v4, split_step_v4, AVX)
 SPLIT_RUN(split_run_v4, split_loop_v4, __attribute__((target("avx"))))
+
+/* 8 lanes (AVX-512F): the RCO's rig and controller parts are one vector per column. The
+ * target has FMA, so contraction is switched off: the same products and sums as above. */
+typedef double v8d __attribute__((vector_size(64)));
+#define AVX512 __attribute__((target("avx512f"), optimize("fp-contract=off"), always_inline))
+SPLIT_STEP(split_step_v8, v8d, 8, AVX512)
+SPLIT_LOOP(split_loop_v8, split_step_v8, AVX512)
+SPLIT_RUN(split_run_v8, split_loop_v8,
+          __attribute__((target("avx512f"), optimize("fp-contract=off"))))
+
+/* The RCO pair (6 rig + 4 controller states, both parts one 8-lane vector per column) with
+ * the columns and the states held in registers: the scalars r_j, xi_j, a, s are lanes
+ * broadcast by a permute, not reloaded from the vector just stored (the store-to-load
+ * round trip lay on the step-to-step chain). split_step_v8's arithmetic, in its order. */
+typedef long v8l __attribute__((vector_size(64)));
+#define LANE(v, j) __builtin_shuffle((v), (v8l){j, j, j, j, j, j, j, j})
+#define V8LOAD(p) ({ v8d v_; memcpy(&v_, (p), sizeof v_); v_; })
+
+AVX512 static inline int rco_v8_step(const v8d *restrict R, const v8d *restrict C,
+                                     double dc, v8d *restrict r, v8d *restrict x, double e0,
+                                     double e1, double e2, int noisy, double bound,
+                                     double *restrict s_y, double *restrict s_u) {
+    const double a = (*r)[6], y = noisy ? a + e2 : a, u = dc * y + (*x)[4];
+    v8d rn, xn;
+    if (!isfinite(a) || !isfinite(y) || !isfinite(u) || fabs(a) > bound) return 1;
+    *s_y += y * y;
+    *s_u += u * u;
+    rn = R[6] * e0 + R[7] * e1;
+    rn += R[0] * LANE(*r, 0);
+    rn += R[1] * LANE(*r, 1);
+    rn += R[2] * LANE(*r, 2);
+    rn += R[3] * LANE(*r, 3);
+    rn += R[4] * LANE(*r, 4);
+    rn += R[5] * LANE(*r, 5);
+    xn = (v8d){0.0};
+    xn += C[0] * LANE(*x, 0);
+    xn += C[1] * LANE(*x, 1);
+    xn += C[2] * LANE(*x, 2);
+    xn += C[3] * LANE(*x, 3);
+    *x = xn + C[4] * y;
+    *r = rn + R[8] * u;
+    return 0;
+}
+
+__attribute__((target("avx512f"), optimize("fp-contract=off"))) static void
+rco_pair_v8(long n, const double *rig, const double *const *ctl, double *const *state,
+            const double *d, const double *noise, double bound, double *sums, long *k_stop,
+            int *stopped) {
+    v8d R[9], C[2][5], r[2], x[2];
+    double dc[2], acc[4] = {0.0, 0.0, 0.0, 0.0};
+    long k, j, s;
+    int alive = 2;
+    for (j = 0; j < 9; j++) R[j] = V8LOAD(rig + 8 * j);
+    for (s = 0; s < 2; s++) {
+        for (j = 0; j < 5; j++) C[s][j] = V8LOAD(ctl[s] + 8 * j);
+        dc[s] = ctl[s][40];
+        r[s] = V8LOAD(state[s]);
+        x[s] = V8LOAD(state[s] + 8);
+    }
+    for (k = 0; k < n && alive > 0; k++) {
+        const double e0 = d[k], e1 = d[k + 1], e2 = noise ? noise[k] : 0.0;
+        for (s = 0; s < 2; s++) {
+            if (stopped[s]) continue;
+            if (rco_v8_step(R, C[s], dc[s], &r[s], &x[s], e0, e1, e2, noise != 0, bound,
+                            &acc[2 * s], &acc[2 * s + 1])) {
+                stopped[s] = 1;
+                k_stop[s] = k;
+                alive--;
+            }
+        }
+    }
+    for (s = 0; s < 2; s++) {
+        memcpy(state[s], &r[s], sizeof r[s]);
+        memcpy(state[s] + 8, &x[s], sizeof x[s]);
+    }
+    for (j = 0; j < 4; j++) sums[j] = acc[j];
+}
 #endif
 
-/* Rows padded to rp, cp: multiples of 4 above nr and nc; lanes as dss_loss. */
+/* Rows padded to rp, cp: multiples of 4 above nr and nc; lanes as dss_loss, and 8 (AVX-512F,
+ * where rp and cp are multiples of 8; otherwise 4, then 2: the same numbers). */
 int dss_split_loss(long n, long m, long nr, long nc, const double *rig,
                    const double *const *ctl, double *const *state, const double *restrict d,
                    const double *restrict noise, double bound, double *restrict sums,
@@ -340,6 +418,15 @@ int dss_split_loss(long n, long m, long nr, long nc, const double *rig,
         sums[2 * s] = sums[2 * s + 1] = 0.0;
     }
 #ifdef HAVE_V4
+    if ((lanes == 0 || lanes == 8) && rp % 8 == 0 && cp % 8 == 0 &&
+        __builtin_cpu_supports("avx512f")) {
+        if (nr == 6 && nc == 4 && m == 2)
+            rco_pair_v8(n, rig, ctl, state, d, noise, bound, sums, k_stop, stopped);
+        else
+            split_run_v8(n, m, nr, rp, nc, cp, rig, ctl, state, d, noise, bound, sums,
+                         k_stop, stopped);
+        return 0;
+    }
     if (lanes != 2 && __builtin_cpu_supports("avx")) {
         split_run_v4(n, m, nr, rp, nc, cp, rig, ctl, state, d, noise, bound, sums, k_stop,
                      stopped);
