@@ -382,6 +382,12 @@ def test_the_lean_gain_is_refined_when_not_accepted_as_it_is(rco_loss, monkeypat
     monkeypatch.setattr(riccati, "hamiltonian_schur_solution", lambda c: real(c) * (1 + 1e-8))
     with pytest.raises(DesignError, match="backward error"):
         lqr_gain(rco_loss.designer._plant, np.ones(4), 1.0, max_refine=0)
+    real_siso = riccati._siso_schur  # the lean one-input path's Schur solution
+    monkeypatch.setattr(riccati, "_siso_schur",
+                        lambda *a: (real_siso(*a)[0] * (1 + 1e-8), real_siso(*a)[1]))  # fmt: skip
+    plant = rco_loss.designer._plant
+    with pytest.raises(DesignError, match="backward error"):
+        riccati.siso_gain_unrefined(plant.A, plant.B2, np.ones(4), 1.0, "LQR (4.17)")
     psi = np.array([1.2, 0.9, 1.1, 1.0, 0.7])
     np.testing.assert_array_equal(rco_loss.designer.gain(psi, refine=False),
                                   rco_loss.designer.gain(psi))  # fmt: skip

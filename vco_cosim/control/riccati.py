@@ -314,10 +314,8 @@ def certified_poles(a: Array, what: str, omega: float = 1.0) -> NDArray[np.compl
     kappa ||a||, this one is not blown up by the 7 decades between the fastest and slowest
     poles of the VCO loops.  Certified: Re(lambda_i) + EIG_SAFETY n u kappa_i < 0.
     """
-    ev, vl, vr = eig_left_right(a)
     n = a.shape[0]
-    dots = np.abs(np.sum(np.conj(vl) * vr, axis=0))
-    kappa = np.einsum("ki,kl,li->i", np.abs(vl), np.abs(a), np.abs(vr)) / np.maximum(dots, 1e-300)
+    ev, kappa = _eig_condition(np.asarray(a, dtype=float))
     bound = EIG_SAFETY * n * UNIT_ROUNDOFF * kappa
     if not np.all(np.isfinite(ev)) or not np.all(ev.real + bound < 0):
         worst = int(np.argmax(ev.real + bound))
@@ -327,6 +325,34 @@ def certified_poles(a: Array, what: str, omega: float = 1.0) -> NDArray[np.compl
         )
     ev = ev * omega
     return ev[np.lexsort((ev.imag, ev.real))]
+
+
+def _eig_condition(a: Array) -> tuple[NDArray[np.complex128], Array]:
+    """Eigenvalues and the componentwise conditions kappa_i = |y_i|' |a| |x_i| / |y_i^H x_i|
+    of :func:`certified_poles`, in real arithmetic on dgeev's columns (a pair j, j+1 is
+    re +- i im; y^H x = sum (a c + b d) + i (a d - b c)), without forming the complex vectors
+    of :func:`eig_left_right`: what they give up to the rounding of those sums (numpy's
+    complex product may be fused), a relative ~n u of kappa, which the certificate's
+    EIG_SAFETY covers many times over (tests/control/test_riccati_lean.py)."""
+    if not np.all(np.isfinite(a)):
+        raise ValueError("array must not contain infs or NaNs")
+    wr, wi, vl, vr, info = lapack.dgeev(
+        a, compute_vl=1, compute_vr=1, lwork=_geev_lwork(a.shape[0])
+    )
+    if info != 0:
+        raise np.linalg.LinAlgError(f"eigenvalues not found (dgeev info {info})")
+    ml, mr, dots = np.abs(vl), np.abs(vr), np.abs(np.sum(vl * vr, axis=0))
+    if np.any(wi):
+        j = np.flatnonzero(wi > 0)
+        pair = [j, j + 1]
+        vl_re, vl_im, vr_re, vr_im = vl[:, j], vl[:, j + 1], vr[:, j], vr[:, j + 1]
+        ml[:, pair] = np.abs(vl_re + 1j * vl_im)[:, None, :]
+        mr[:, pair] = np.abs(vr_re + 1j * vr_im)[:, None, :]
+        re = np.sum(vl_re * vr_re + vl_im * vr_im, axis=0)
+        im = np.sum(vl_re * vr_im - vl_im * vr_re, axis=0)
+        dots[pair] = np.abs(re + 1j * im)
+    kappa = np.einsum("ki,kl,li->i", ml, np.abs(a), mr) / np.maximum(dots, 1e-300)
+    return wr + 1j * wi, kappa
 
 
 @cache
@@ -362,3 +388,93 @@ def _paired(wi: Array, v: Array) -> NDArray[np.complex128]:
     out[:, first] = v[:, first] + 1j * v[:, first + 1]
     out[:, first + 1] = np.conj(out[:, first])
     return out
+
+
+# --------------------------------------------------------------------------- one input, lean
+
+
+def siso_gain_unrefined(A: Array, b: Array, q: Array, r: float, what: str) -> Array:
+    """K of ``solve_care_scaled(A, b, diag(q), [[r]], what, max_refine=0)``, the same
+    numbers (the same roundings in the same order: every scaling is a power of two, so the
+    scaled data are built at once; the same LAPACK calls on the same matrices), for one
+    input (b n x 1), diagonal Q and r > 0, with the wrappers' overhead left out; DesignError
+    where that raises one, or where a matrix is not finite (there: ValueError)."""
+    n = A.shape[0]
+    s_u = pow2(1.0 / np.sqrt(np.abs(np.array([r]))))
+    b_u = b * s_u
+    inv_u = 1.0 / (r * s_u[0] * s_u[0])
+    ham = _siso_hamiltonian(A, b_u[:, 0], inv_u, q)
+    if not np.isfinite(ham).all():
+        raise DesignError(f"{what}: Hamiltonian not finite")
+    scale = lapack.dgebal(ham, scale=1, permute=0)[3]
+    rho = float(np.max(np.abs(np.linalg.eigvals(ham / scale[:, None] * scale[None, :]))))
+    omega = float(pow2(rho)) if rho > 0 else 1.0
+    s_t = float(pow2(np.sqrt(omega)))
+    t = np.asarray(scale[:n], dtype=float)
+    p_s, factor = _siso_schur(A, b, q, r, omega, s_u[0] * s_t, t, what)
+    return _siso_accept(A, b, q, r, omega, s_u[0] * s_t, t * factor, p_s, what)
+
+
+def _siso_hamiltonian(a: Array, b: Array, inv_r: float, q: Array) -> Array:
+    """H = [[A, -G], [-diag(q), -A']], G = b (b / r)' (the one-input ``_hamiltonian``)."""
+    n = a.shape[0]
+    ham = np.zeros((2 * n, 2 * n))
+    ham[:n, :n], ham[:n, n:] = a, -np.outer(b, b * inv_r)
+    ham[n:, n:] = -a.T
+    ham[range(n, 2 * n), range(n)] = -q
+    return ham
+
+
+def _scaled_parts(
+    A: Array, b: Array, q: Array, r: float, omega: float, s_u: float, t: Array
+) -> tuple[Array, Array, Array, float]:
+    """(A~, b~, diag Q~, R~) of the CARE with tau = omega t, u = s_u v, x = T z (powers of
+    two: the numbers of ``scaled_care`` and ``ScaledCare.rescaled``)."""
+    ti = 1.0 / t
+    a_s = ti[:, None] * (A / omega) * t[None, :]
+    b_s = ti * (b[:, 0] * s_u / omega)
+    return a_s, b_s, t * (q / omega) * t, (s_u * r * s_u) / omega
+
+
+def _siso_schur(
+    A: Array, b: Array, q: Array, r: float, omega: float, s_u: float, t: Array, what: str
+) -> tuple[Array, Array]:
+    """``solve_scaled``'s Schur solution (symmetrised) and its diagonal rescaling factor."""
+    n = A.shape[0]
+    a_s, b_s, q_s, r_s = _scaled_parts(A, b, q, r, omega, s_u, t)
+    ham = _siso_hamiltonian(a_s, b_s, 1.0 / r_s, q_s)
+    _, n_stable, _, _, u, _, info = lapack.dgees(
+        _left_half_plane, ham, lwork=_gees_lwork(2 * n), sort_t=1
+    )
+    p_s = None
+    if info == 0 and n_stable == n:
+        try:
+            p_s = np.linalg.solve(u[:n, :n].T, u[n:, :n].T).T
+        except np.linalg.LinAlgError:
+            p_s = None
+    if p_s is None or not np.isfinite(p_s).all():
+        raise DesignError(f"{what}: no Schur solution (unrefined path)")
+    p_s = 0.5 * (p_s + p_s.T)
+    d = np.diag(p_s)
+    floor = np.max(np.abs(d)) * 1e-30 + 1e-300
+    factor = pow2(1.0 / np.sqrt(np.maximum(np.abs(d), floor)))
+    return factor[:, None] * p_s * factor[None, :], factor
+
+
+def _siso_accept(
+    A: Array, b: Array, q: Array, r: float, omega: float, s_u: float, t: Array,
+    p_s: Array, what: str,
+) -> Array:  # fmt: skip
+    """``solve_care_scaled``'s acceptance: backward error, K, the certified closed loop."""
+    a_s, b_s, q_s, r_s = _scaled_parts(A, b, q, r, omega, s_u, t)
+    bc = b_s[:, None]
+    eta = backward_error(a_s, bc, np.diag(q_s), np.array([[r_s]]), p_s)
+    if not eta < BACKWARD_TOL:
+        raise DesignError(f"{what}: backward error {eta:.3g} exceeds {BACKWARD_TOL:g}")
+    ti = 1.0 / t
+    p = ti[:, None] * p_s * ti[None, :]
+    p = 0.5 * (p + p.T)
+    k = -((b.T @ p) * (1.0 / r))
+    a_cl = a_s - bc @ ((bc.T @ p_s) * (1.0 / r_s))
+    certified_poles(a_cl, what, omega)
+    return k

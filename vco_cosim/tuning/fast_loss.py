@@ -166,7 +166,7 @@ def _split_losses(
     d, noise = _SIGNALS.get(lin, n, seed)
     m, nr, nc = len(parts), rig.order, parts[0][0].shape[0]
     rig_buf = _RIG_PARTS.get(rig)
-    ctl = [_controller_parts(*p) for p in parts]
+    ctl = [_split_part(c, p) for c, p in zip(controllers, parts, strict=True)]
     states = [np.zeros(_even_above(nr) + _even_above(nc)) for _ in range(m)]
     sums = np.zeros(2 * m)
     k_stop, stopped = (c_long * m)(), (c_int * m)()
@@ -179,6 +179,12 @@ def _split_losses(
     if status != 0:
         return None
     return _losses(sums, stopped, n, weights)
+
+
+def _split_part(controller: Any, matrices: tuple[np.ndarray, ...]) -> np.ndarray:
+    """The controller's part for dss_split_loss: built with it (lean design) or here."""
+    part = getattr(controller, "split_part", None)
+    return part if part is not None else _controller_parts(*matrices)
 
 
 def _ptr(a: np.ndarray) -> Any:

@@ -37,11 +37,13 @@ from vco_cosim.atomic import write_csv
 from vco_cosim.control.base import DiscreteStateSpaceController
 from vco_cosim.control.kalman import DEFAULT_NOISE_RATIO, kalman_gain
 from vco_cosim.control.lqr import Compensator, discretize, lqg_compensator, lqr_gain
+from vco_cosim.control.riccati import siso_gain_unrefined
 from vco_cosim.errors import ConfigError, DesignError, plain
 from vco_cosim.tomlfile import read_toml
 from vco_cosim.tuning.exact_loss import finite_horizon_expected_loss
 from vco_cosim.tuning.fast_loss import closed_loop_losses
 from vco_cosim.tuning.gains import TABLE_4_2, OfflineSettings, Parametrization
+from vco_cosim.tuning.lean_design import LeanPlant, lean_loop
 from vco_cosim.tuning.linear_rig import LinearRig, limit_blas_threads
 from vco_cosim.tuning.spsa import SPSA, LossFunction, sequential_evaluator
 from vco_cosim.vco.model import design_plant
@@ -92,22 +94,31 @@ class LqrDesigner:
         plant = design_plant(self.actuator, self.vco)
         object.__setattr__(self, "_plant", plant)
         object.__setattr__(self, "_L", kalman_gain(plant, self.noise_ratio).L)
+        object.__setattr__(self, "_lean", LeanPlant.of(plant, self._L, self.sample_time))  # type: ignore[attr-defined]
 
-    def gain(self, psi: np.ndarray, refine: bool = True) -> np.ndarray:
-        """K of (4.16) for Q = diag(ψ1..ψ4), R = ψ5 (``refine=False``: see ``lean``)."""
+    @staticmethod
+    def _checked(psi: np.ndarray) -> np.ndarray:
         psi = np.asarray(psi, dtype=float)
         if psi.shape != (5,) or not np.all(np.isfinite(psi)) or np.any(psi <= 0):
             raise DesignError(f"tuning parameters must be 5 finite positive numbers, got {psi}")
+        return psi
+
+    def gain(self, psi: np.ndarray, refine: bool = True) -> np.ndarray:
+        """K of (4.16) for Q = diag(ψ1..ψ4), R = ψ5 (``refine=False``: see ``lean``)."""
+        psi = self._checked(psi)
         plant, q, r = self._plant, psi[:4], float(psi[4])  # type: ignore[attr-defined]
         if not refine:
             with contextlib.suppress(DesignError):  # not accepted unrefined: refine
-                return lqr_gain(plant, q, r, max_refine=0).K
+                return siso_gain_unrefined(plant.A, plant.B2, q, r, "LQR (4.17)")
         return lqr_gain(plant, q, r).K
 
     def loop(self, psi: np.ndarray) -> Any:
         """The discrete compensator's (A, B, C, D) for ψ, as the loss closes it."""
         if not self.lean or self.discretization != "tustin":
             return self.controller(psi)
+        packed = lean_loop(self._lean, self._checked(psi))  # type: ignore[attr-defined]
+        if packed is not None:
+            return packed
         comp = lqg_compensator(self._plant, self.gain(psi, refine=False), self._L)  # type: ignore[attr-defined]
         return _tustin_one_lu(comp, self.sample_time)
 
