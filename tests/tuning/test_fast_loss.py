@@ -61,14 +61,27 @@ def test_other_loop_sizes_take_the_general_loop_with_the_same_rows() -> None:
 def test_the_signals_of_a_seed_are_drawn_once_and_a_new_seed_draws_anew(monkeypatch) -> None:
     lin = linear_rig()
     draws = []
-    real = LinearRig.signals
-    monkeypatch.setattr(LinearRig, "signals", lambda self, *a: draws.append(a) or real(self, *a))
+    real = fast_loss._signals
+    monkeypatch.setattr(fast_loss, "_signals", lambda lin, *a: draws.append(a) or real(lin, *a))
     first = fast_loss.loss_outputs(lin, LQR_MANUAL, 0.2, seed=21)
     again = fast_loss.loss_outputs(lin, LQR_MANUAL, 0.2, seed=21)
     other = fast_loss.loss_outputs(lin, LQR_MANUAL, 0.2, seed=22)
     assert draws == [(4000, 21), (4000, 22)]
     np.testing.assert_array_equal(first, again)
     assert not np.array_equal(first, other)
+
+
+@pytest.mark.parametrize("noise_std", [0.0, 0.3])
+def test_the_signals_are_the_rigs(noise_std) -> None:
+    """The disturbance of ``lin.signals`` to the bit; its noise, or None where it is zero."""
+    lin = linear_rig(noise_std)
+    d, noise = fast_loss._signals(lin, 4000, 17)
+    d_ref, noise_ref = lin.signals(4000, 17)
+    np.testing.assert_array_equal(d, d_ref)
+    if noise_std == 0.0:
+        assert noise is None and not np.any(noise_ref)
+    else:
+        np.testing.assert_array_equal(noise, noise_ref)
 
 
 def test_a_diverging_loop_leaves_nan_after_the_stop() -> None:
@@ -182,6 +195,7 @@ def test_other_loop_sizes_give_the_rows_loss_too() -> None:
 def test_a_diverging_loop_has_infinite_loss_and_leaves_its_partner() -> None:
     lin = linear_rig(bound=1e-3)
     assert fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=3) == [np.inf] * 2
+    assert fast_loss.closed_loop_losses(lin, [OTHER], 0.2, seed=3) == [np.inf]
     wide = linear_rig(bound=1e9)
     alone = fast_loss.closed_loop_losses(wide, [OTHER], 0.2, seed=3)[0]
     unstable = _unstable_controller()

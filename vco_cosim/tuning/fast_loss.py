@@ -81,10 +81,22 @@ class _LastSignals:
     def get(self, lin: LinearRig, n: int, seed: int) -> tuple[np.ndarray, np.ndarray | None]:
         """d_0 .. d_n and n_0 .. n_(n-1) (None when all zero), as ``lin.signals`` draws them."""
         if self.lin is not lin or self.key != (n, seed):
-            d, noise = lin.signals(n, seed)
             self.lin, self.key = lin, (n, seed)
-            self.value = (np.ascontiguousarray(d, dtype=float), _nonzero(noise))
+            self.value = _signals(lin, n, seed)
         return self.value
+
+
+def _signals(lin: LinearRig, n: int, seed: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """``lin.signals(n, seed)``, the noise as None where it is all zero; without noise
+    (std 0: no draws from its stream, zeros) only the disturbance is made."""
+    if lin.sensor_noise_std == 0.0:
+        from vco_cosim.cosim.signals import disturbance_samples, rng_streams
+
+        d_rng, _ = rng_streams(seed)
+        d = disturbance_samples(lin.disturbance, n, lin.h, d_rng, lin.band)
+        return np.ascontiguousarray(d, dtype=float), None
+    d, noise = lin.signals(n, seed)
+    return np.ascontiguousarray(d, dtype=float), _nonzero(noise)
 
 
 def _nonzero(noise: np.ndarray) -> np.ndarray | None:

@@ -334,7 +334,7 @@ SPLIT_LOOP(split_loop_v8, split_step_v8, AVX512)
 SPLIT_RUN(split_run_v8, split_loop_v8,
           __attribute__((target("avx512f"), optimize("fp-contract=off"))))
 
-/* The RCO pair (6 rig + 4 controller states, both parts one 8-lane vector per column) with
+/* The RCO loops (6 rig + 4 controller states, both parts one 8-lane vector per column) with
  * the columns and the states held in registers: the scalars r_j, xi_j, a, s are lanes
  * broadcast by a permute, not reloaded from the vector just stored (the store-to-load
  * round trip lay on the step-to-step chain). split_step_v8's arithmetic, in its order. */
@@ -368,38 +368,51 @@ AVX512 static inline int rco_v8_step(const v8d *restrict R, const v8d *restrict 
     return 0;
 }
 
+/* One loop (m = 1, the J of an iterate) or the pair (m = 2). */
 __attribute__((target("avx512f"), optimize("fp-contract=off"))) static void
-rco_pair_v8(long n, const double *rig, const double *const *ctl, double *const *state,
-            const double *d, const double *noise, double bound, double *sums, long *k_stop,
-            int *stopped) {
+rco_pair_v8(long n, long m, const double *rig, const double *const *ctl,
+            double *const *state, const double *d, const double *noise, double bound,
+            double *sums, long *k_stop, int *stopped) {
     v8d R[9], C[2][5], r[2], x[2];
     double dc[2], acc[4] = {0.0, 0.0, 0.0, 0.0};
     long k, j, s;
-    int alive = 2;
+    int alive = (int)m;
     for (j = 0; j < 9; j++) R[j] = V8LOAD(rig + 8 * j);
-    for (s = 0; s < 2; s++) {
+    for (s = 0; s < m; s++) {
         for (j = 0; j < 5; j++) C[s][j] = V8LOAD(ctl[s] + 8 * j);
         dc[s] = ctl[s][40];
         r[s] = V8LOAD(state[s]);
         x[s] = V8LOAD(state[s] + 8);
     }
-    for (k = 0; k < n && alive > 0; k++) {
-        const double e0 = d[k], e1 = d[k + 1], e2 = noise ? noise[k] : 0.0;
-        for (s = 0; s < 2; s++) {
-            if (stopped[s]) continue;
-            if (rco_v8_step(R, C[s], dc[s], &r[s], &x[s], e0, e1, e2, noise != 0, bound,
-                            &acc[2 * s], &acc[2 * s + 1])) {
-                stopped[s] = 1;
-                k_stop[s] = k;
-                alive--;
+    if (m == 1) {
+        for (k = 0; k < n; k++) {
+            const double e0 = d[k], e1 = d[k + 1], e2 = noise ? noise[k] : 0.0;
+            if (rco_v8_step(R, C[0], dc[0], &r[0], &x[0], e0, e1, e2, noise != 0, bound,
+                            &acc[0], &acc[1])) {
+                stopped[0] = 1;
+                k_stop[0] = k;
+                break;
+            }
+        }
+    } else {
+        for (k = 0; k < n && alive > 0; k++) {
+            const double e0 = d[k], e1 = d[k + 1], e2 = noise ? noise[k] : 0.0;
+            for (s = 0; s < 2; s++) {
+                if (stopped[s]) continue;
+                if (rco_v8_step(R, C[s], dc[s], &r[s], &x[s], e0, e1, e2, noise != 0, bound,
+                                &acc[2 * s], &acc[2 * s + 1])) {
+                    stopped[s] = 1;
+                    k_stop[s] = k;
+                    alive--;
+                }
             }
         }
     }
-    for (s = 0; s < 2; s++) {
+    for (s = 0; s < m; s++) {
         memcpy(state[s], &r[s], sizeof r[s]);
         memcpy(state[s] + 8, &x[s], sizeof x[s]);
     }
-    for (j = 0; j < 4; j++) sums[j] = acc[j];
+    for (j = 0; j < 2 * m; j++) sums[j] = acc[j];
 }
 #endif
 
@@ -420,8 +433,8 @@ int dss_split_loss(long n, long m, long nr, long nc, const double *rig,
 #ifdef HAVE_V4
     if ((lanes == 0 || lanes == 8) && rp % 8 == 0 && cp % 8 == 0 &&
         __builtin_cpu_supports("avx512f")) {
-        if (nr == 6 && nc == 4 && m == 2)
-            rco_pair_v8(n, rig, ctl, state, d, noise, bound, sums, k_stop, stopped);
+        if (nr == 6 && nc == 4)
+            rco_pair_v8(n, m, rig, ctl, state, d, noise, bound, sums, k_stop, stopped);
         else
             split_run_v8(n, m, nr, rp, nc, cp, rig, ctl, state, d, noise, bound, sums,
                          k_stop, stopped);
