@@ -75,6 +75,7 @@ def test_the_signals_of_a_seed_are_drawn_once_and_a_new_seed_draws_anew(monkeypa
 def test_the_signals_are_the_rigs(noise_std) -> None:
     """The disturbance of ``lin.signals`` to the bit; its noise, or None where it is zero."""
     lin = linear_rig(noise_std)
+    assert lin.disturbance.kind == "white-noise" and lin.disturbance.variance == 1.0
     d, noise = fast_loss._signals(lin, 4000, 17)
     d_ref, noise_ref = lin.signals(4000, 17)
     np.testing.assert_array_equal(d, d_ref)
@@ -222,3 +223,15 @@ def test_loops_the_kernel_does_not_cover_take_the_rows(monkeypatch) -> None:
     assert general == pytest.approx(fast, rel=_sum_order_tol(4000))
     rows = fast_loss.loss_outputs(lin, OTHER, 0.2, seed=3)
     assert general[1] == _loss_418_of_rows(rows)
+
+
+def test_other_disturbances_are_the_rigs_too() -> None:
+    """Not unit white noise (here variance 4, mean 0.5): the master's own generation."""
+    import dataclasses
+
+    lin = linear_rig()
+    spec = dataclasses.replace(lin.disturbance, variance=4.0, mean=0.5)
+    lin = dataclasses.replace(lin, disturbance=spec)
+    d, noise = fast_loss._signals(lin, 4000, 17)
+    np.testing.assert_array_equal(d, lin.signals(4000, 17)[0])
+    assert noise is None and abs(np.mean(d) - 0.5) < 0.2

@@ -88,12 +88,16 @@ class _LastSignals:
 
 def _signals(lin: LinearRig, n: int, seed: int) -> tuple[np.ndarray, np.ndarray | None]:
     """``lin.signals(n, seed)``, the noise as None where it is all zero; without noise
-    (std 0: no draws from its stream, zeros) only the disturbance is made."""
+    (std 0: no draws from its stream, zeros) only the disturbance is made, unit white
+    noise as the draws themselves (what mean + sqrt(variance) x leaves of them)."""
     if lin.sensor_noise_std == 0.0:
         from vco_cosim.cosim.signals import disturbance_samples, rng_streams
 
         d_rng, _ = rng_streams(seed)
-        d = disturbance_samples(lin.disturbance, n, lin.h, d_rng, lin.band)
+        spec = lin.disturbance
+        if spec.kind == "white-noise" and spec.mean == 0.0 and spec.variance == 1.0:
+            return d_rng.standard_normal(n + 1), None  # 0 + 1 x: the same samples
+        d = disturbance_samples(spec, n, lin.h, d_rng, lin.band)
         return np.ascontiguousarray(d, dtype=float), None
     d, noise = lin.signals(n, seed)
     return np.ascontiguousarray(d, dtype=float), _nonzero(noise)

@@ -78,9 +78,10 @@ class LqrDesigner:
     (A, B, C, D); with ``lean`` it is made with less work per SPSA point: the Riccati
     solution accepted without Newton refinement when it passes the same backward-error
     test and certificate (:func:`~vco_cosim.control.riccati.solve_care_scaled`; refined
-    otherwise), one LU for the Tustin map, no controller object. It then differs from
-    ``controller(psi)`` by rounding (K normwise ~1e-11 relative, its small x0 entry ~1e-8;
-    J ~1e-13), which SPSA's iterates amplify (not their statistics).
+    otherwise), one LU for the Tustin map, no controller object; its arithmetic in C
+    (:mod:`~vco_cosim.tuning.lean_design`) where that accepts the point. It then differs
+    from ``controller(psi)`` by rounding (K normwise ~1e-11 relative, its small x0 entry
+    ~1e-8; J ~1e-13), which SPSA's iterates amplify (not their statistics).
     """
 
     sample_time: float
