@@ -159,3 +159,20 @@ def test_where_the_c_steps_refuse_the_python_path_decides(designer, monkeypatch)
     assert not isinstance(loop, lean_design.PackedCompensator)
     for name in ("A", "B", "C", "D"):
         np.testing.assert_array_equal(getattr(loop, name), getattr(ref, name))
+
+
+def test_one_c_call_is_the_python_driven_steps_to_the_bit(designer) -> None:
+    """LAPACK called from C (scipy's Cython exports) or through scipy's wrappers: the same
+    routines on the same inputs, the same numbers, the same points refused."""
+    if lean_design._lapack() is None:
+        pytest.skip("scipy without cython_lapack")
+    compared = 0
+    for psi in _weights(80, seed=11):
+        one = lean_design.lean_loop(designer._lean, psi)
+        driven = lean_design.lean_loop_python_driven(designer._lean, psi)
+        assert (one is None) == (driven is None)
+        if one is not None:
+            for name in ("A", "B", "C", "D", "split_part"):
+                np.testing.assert_array_equal(getattr(one, name), getattr(driven, name))
+            compared += 1
+    assert compared >= 60

@@ -50,6 +50,8 @@ def _functions() -> dict[str, Any] | None:
         "lean_certify": [c_long, _P, _P, _P, _P, _P],
         "lean_compensator": [c_long, _P, _P, _P, c_double, _P, _P, c_double, _P, _P, _P, _P,
                              _P],
+        "lean_design": [_P, _P, c_long, _P, _P, _P, c_double, _P, c_double, _P, c_double,
+                        _P, _P, _P, _P, _P, _P],
     }  # fmt: skip
     out = {}
     for name, args in sig.items():
@@ -114,9 +116,62 @@ class _Work:
             at += size
 
 
+@cache
+def _lapack() -> tuple[Any, Any] | None:
+    """(pointers to dgebal, dgeev, dgees; their workspace sizes for the RCO's order) as
+    scipy exports them for Cython, or None (then the steps are driven from Python)."""
+    import ctypes
+
+    try:
+        from scipy.linalg import cython_lapack
+    except ImportError:  # pragma: no cover - scipy without its Cython exports
+        return None
+    api = ctypes.pythonapi
+    api.PyCapsule_GetName.restype = ctypes.c_char_p
+    api.PyCapsule_GetName.argtypes = [ctypes.py_object]
+    api.PyCapsule_GetPointer.restype = ctypes.c_void_p
+    api.PyCapsule_GetPointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
+    ptrs = []
+    for name in ("dgebal", "dgeev", "dgees"):
+        cap = cython_lapack.__pyx_capi__[name]
+        ptrs.append(api.PyCapsule_GetPointer(cap, api.PyCapsule_GetName(cap)))
+    n = _ORDER
+    lwork = (ctypes.c_int * 3)(max(4 * 2 * n, 1), _gees_lwork(2 * n), _geev_lwork(n))
+    return (c_void_p * 3)(*ptrs), lwork
+
+
+_ORDER = 4  # the design plant's order (actuator + VCO, (2.8))
+
+
 def lean_loop(lp: LeanPlant, psi: np.ndarray) -> PackedCompensator | None:
     """The discrete compensator for ψ (Q = diag ψ1..4, R = ψ5), or None where the C path
     does not accept it unrefined (the caller's Python path then decides)."""
+    fns, lap = _functions(), _lapack()
+    if fns is not None and lap is not None and lp.a.shape[0] == _ORDER and lp.b2.ndim == 1:
+        return _in_c(fns["lean_design"], lap, lp, psi)
+    return lean_loop_python_driven(lp, psi)
+
+
+def _in_c(fn: Any, lap: tuple[Any, Any], lp: LeanPlant, psi: np.ndarray) -> Any:
+    """lean_loop in one C call (the LAPACK routines called from C)."""
+    n = lp.a.shape[0]
+    w = _Work(n)
+    w.view["q"][:] = psi[:n]
+    a, b2, cy, l_gain = _plant_addresses(lp)
+    p = w.ptr
+    status = fn(
+        lap[0], lap[1], n, a, b2, cy, lp.du, l_gain, lp.ts, p["q"], float(psi[n]), p["k"],
+        p["ad"], p["bd"], p["cd"], p["dd"], p["part"],
+    )  # fmt: skip
+    if status != 0:
+        return None
+    v = w.view
+    return PackedCompensator(v["ad"].reshape(n, n), v["bd"].reshape(n, 1), v["cd"].reshape(1, n),
+                             v["dd"].reshape(1, 1), v["part"])  # fmt: skip
+
+
+def lean_loop_python_driven(lp: LeanPlant, psi: np.ndarray) -> PackedCompensator | None:
+    """:func:`lean_loop` with the LAPACK calls made from Python (scipy's wrappers)."""
     fns = _functions()
     if fns is None or lp.b2.ndim != 1:
         return None

@@ -298,3 +298,73 @@ int lean_compensator(long n, const double *a, const double *b2, const double *cy
     part[(n + 1) * cp] = dd[0];
     return 0;
 }
+
+/* ------------------------------------------------------------------ the whole design
+ * lean_design: steps 1-5 with the LAPACK routines called here, through the pointers scipy
+ * exports for Cython (scipy.linalg.cython_lapack: the routines scipy.linalg.lapack wraps,
+ * so the same numbers as the Python-driven steps, from the same inputs, with the same
+ * workspace sizes; Fortran conventions: column-major, arguments by reference). */
+typedef void dgebal_t(char *, int *, double *, int *, int *, int *, double *, int *);
+typedef void dgeev_t(char *, char *, int *, double *, int *, double *, double *, double *,
+                     int *, double *, int *, double *, int *, int *);
+typedef int select_t(double *, double *);
+typedef void dgees_t(char *, char *, select_t *, int *, double *, int *, int *, double *,
+                     double *, double *, int *, double *, int *, int *, int *);
+
+static int left_half_plane(double *re, double *im) {
+    (void)im;
+    return *re < 0.0;
+}
+
+/* column-major copy of the row-major r x c matrix a */
+static void to_fortran(long r, long c, const double *a, double *f) {
+    long i, j;
+    for (i = 0; i < r; i++)
+        for (j = 0; j < c; j++) f[i + j * r] = a[i * c + j];
+}
+
+#define WORK 1024
+
+/* lapack: dgebal, dgeev, dgees; lwork[0] dgeev without vectors (3 w), lwork[1] dgees (2n),
+ * lwork[2] dgeev with vectors (n). Outputs as lean_compensator, k (n). Returns 0, or the
+ * step that did not accept (10 + LAPACK info where a routine failed). */
+int lean_design(void *const *lapack, const int *lwork, long n, const double *a,
+                const double *b2, const double *cy, double du, const double *l, double ts,
+                const double *q, double r, double *k, double *ad, double *bd, double *cd,
+                double *dd, double *part) {
+    dgebal_t *gebal = (dgebal_t *)lapack[0];
+    dgeev_t *geev = (dgeev_t *)lapack[1];
+    dgees_t *gees = (dgees_t *)lapack[2];
+    double h[4 * NL * NL], f[4 * NL * NL], g[4 * NL * NL], scale[2 * NL], t[NL], out[2];
+    double wr[2 * NL], wi[2 * NL], work[WORK], vs[4 * NL * NL], a_cl[NL * NL], eta, rho = 0.0;
+    double vl[NL * NL], vr[NL * NL];
+    int w = (int)(2 * n), ni = (int)n, one = 1, ilo, ihi, info, sdim, bwork[2 * NL], i;
+    char job_s = 'S', no = 'N', yes = 'V', sort = 'S';
+    if (n < 1 || n > NL || lwork[0] > WORK || lwork[1] > WORK || lwork[2] > WORK) return 2;
+    if (lean_hamiltonian(n, a, b2, q, r, h, out) != 0) return 2;
+    for (i = 0; i < w * w; i++)
+        if (!isfinite(h[i])) return 2;
+    to_fortran(w, w, h, f);
+    gebal(&job_s, &w, f, &w, &ilo, &ihi, scale, &info);
+    if (info != 0) return 10 + info;
+    memcpy(g, f, sizeof(double) * w * w);
+    geev(&no, &no, &w, g, &w, wr, wi, vl, &one, vr, &one, work, (int *)&lwork[0], &info);
+    if (info != 0) return 10 + info;
+    for (i = 0; i < w; i++) {
+        const double m = hypot(wr[i], wi[i]);
+        if (m > rho || i == 0) rho = m;
+    }
+    for (i = 0; i < ni; i++) t[i] = scale[i];
+    lean_scaled_hamiltonian(n, a, b2, q, r, out[0], rho, t, h, out);
+    to_fortran(w, w, h, f);
+    gees(&yes, &sort, left_half_plane, &w, f, &w, &sdim, wr, wi, vs, &w, work,
+         (int *)&lwork[1], bwork, &info);
+    if (info != 0) return 10 + info;
+    if (sdim != ni) return 3;
+    if (lean_gain(n, a, b2, q, r, out[0], out[1], t, vs, k, a_cl, &eta) != 0) return 4;
+    to_fortran(n, n, a_cl, f);
+    geev(&yes, &yes, &ni, f, &ni, wr, wi, vl, &ni, vr, &ni, work, (int *)&lwork[2], &info);
+    if (info != 0) return 10 + info;
+    if (lean_certify(n, a_cl, wr, wi, vl, vr) != 0) return 5;
+    return lean_compensator(n, a, b2, cy, du, k, l, ts, ad, bd, cd, dd, part) ? 6 : 0;
+}
