@@ -126,7 +126,7 @@ def _lapack() -> tuple[Any, Any] | None:
         from scipy.linalg import cython_lapack
     except ImportError:  # pragma: no cover - scipy without its Cython exports
         return None
-    api = ctypes.pythonapi
+    api = ctypes.PyDLL(None)  # the C API, its prototypes set here (not on ctypes.pythonapi)
     api.PyCapsule_GetName.restype = ctypes.c_char_p
     api.PyCapsule_GetName.argtypes = [ctypes.py_object]
     api.PyCapsule_GetPointer.restype = ctypes.c_void_p
