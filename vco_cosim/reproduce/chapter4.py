@@ -87,7 +87,18 @@ def rco_loss(settings: Any, lean: bool = True) -> Any:
     cfg = rco_config()
     lin = LinearRig.from_config(cfg)
     designer = designer_from_config(cfg, lin.actuator_nominal, lean=lean)
+    _load_kernels()
     return RcoLoss(designer, settings.parametrization(), lin, settings.loss, settings.duration)
+
+
+def _load_kernels() -> None:
+    """Build (first time on a machine) and load the loss's C kernels here, so that the
+    forked trial workers start with them instead of each compiling them."""
+    from vco_cosim.tuning import fast_loss, lean_design
+
+    fast_loss._split_kernel()
+    lean_design._functions()
+    lean_design._lapack()
 
 
 def run_tuning(out_dir: Path, options: dict[str, Any]) -> dict[str, Any]:
