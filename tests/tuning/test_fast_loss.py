@@ -61,14 +61,28 @@ def test_other_loop_sizes_take_the_general_loop_with_the_same_rows() -> None:
 def test_the_signals_of_a_seed_are_drawn_once_and_a_new_seed_draws_anew(monkeypatch) -> None:
     lin = linear_rig()
     draws = []
-    real = LinearRig.signals
-    monkeypatch.setattr(LinearRig, "signals", lambda self, *a: draws.append(a) or real(self, *a))
+    real = fast_loss._signals
+    monkeypatch.setattr(fast_loss, "_signals", lambda lin, *a: draws.append(a) or real(lin, *a))
     first = fast_loss.loss_outputs(lin, LQR_MANUAL, 0.2, seed=21)
     again = fast_loss.loss_outputs(lin, LQR_MANUAL, 0.2, seed=21)
     other = fast_loss.loss_outputs(lin, LQR_MANUAL, 0.2, seed=22)
     assert draws == [(4000, 21), (4000, 22)]
     np.testing.assert_array_equal(first, again)
     assert not np.array_equal(first, other)
+
+
+@pytest.mark.parametrize("noise_std", [0.0, 0.3])
+def test_the_signals_are_the_rigs(noise_std) -> None:
+    """The disturbance of ``lin.signals`` to the bit; its noise, or None where it is zero."""
+    lin = linear_rig(noise_std)
+    assert lin.disturbance.kind == "white-noise" and lin.disturbance.variance == 1.0
+    d, noise = fast_loss._signals(lin, 4000, 17)
+    d_ref, noise_ref = lin.signals(4000, 17)
+    np.testing.assert_array_equal(d, d_ref)
+    if noise_std == 0.0:
+        assert noise is None and not np.any(noise_ref)
+    else:
+        np.testing.assert_array_equal(noise, noise_ref)
 
 
 def test_a_diverging_loop_leaves_nan_after_the_stop() -> None:
@@ -157,15 +171,19 @@ def test_a_pair_in_one_call_is_two_calls_bit_for_bit(noise_std) -> None:
     assert pair == singles and pair[0] != pair[1]
 
 
-def test_two_and_four_lanes_give_the_same_numbers(monkeypatch) -> None:
-    """The AVX copy (4 lanes, where the CPU has it) adds the same products in the same
-    order as the 2-lane copy: element-wise IEEE arithmetic, no fused multiply-add."""
-    lin = linear_rig(0.3)
+@pytest.mark.parametrize("noise_std", [0.0, 0.3])
+def test_two_four_and_eight_lanes_give_the_same_numbers(monkeypatch, noise_std) -> None:
+    """The AVX copy (4 lanes) and the AVX-512 copies (8 lanes; the RCO pair's with its
+    matrices in registers), where the CPU has them, add the same products in the same order
+    as the 2-lane copy: element-wise IEEE arithmetic, no fused multiply-add."""
+    lin = linear_rig(noise_std)
     found = {}
-    for lanes in (2, 4):
+    for lanes in (2, 4, 8):
         monkeypatch.setattr(fast_loss, "LANES", lanes)
-        found[lanes] = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=4)
-    assert found[2] == found[4]
+        pair = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=4)
+        found[lanes] = [*pair, *fast_loss.closed_loop_losses(lin, [OTHER], 0.2, seed=4)]
+    assert found[2] == found[4] == found[8]
+    assert found[2][1] == found[2][2]
 
 
 def test_other_loop_sizes_give_the_rows_loss_too() -> None:
@@ -178,6 +196,7 @@ def test_other_loop_sizes_give_the_rows_loss_too() -> None:
 def test_a_diverging_loop_has_infinite_loss_and_leaves_its_partner() -> None:
     lin = linear_rig(bound=1e-3)
     assert fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=3) == [np.inf] * 2
+    assert fast_loss.closed_loop_losses(lin, [OTHER], 0.2, seed=3) == [np.inf]
     wide = linear_rig(bound=1e9)
     alone = fast_loss.closed_loop_losses(wide, [OTHER], 0.2, seed=3)[0]
     unstable = _unstable_controller()
@@ -204,3 +223,15 @@ def test_loops_the_kernel_does_not_cover_take_the_rows(monkeypatch) -> None:
     assert general == pytest.approx(fast, rel=_sum_order_tol(4000))
     rows = fast_loss.loss_outputs(lin, OTHER, 0.2, seed=3)
     assert general[1] == _loss_418_of_rows(rows)
+
+
+def test_other_disturbances_are_the_rigs_too() -> None:
+    """Not unit white noise (here variance 4, mean 0.5): the master's own generation."""
+    import dataclasses
+
+    lin = linear_rig()
+    spec = dataclasses.replace(lin.disturbance, variance=4.0, mean=0.5)
+    lin = dataclasses.replace(lin, disturbance=spec)
+    d, noise = fast_loss._signals(lin, 4000, 17)
+    np.testing.assert_array_equal(d, lin.signals(4000, 17)[0])
+    assert noise is None and abs(np.mean(d) - 0.5) < 0.2

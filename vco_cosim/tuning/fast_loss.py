@@ -7,7 +7,8 @@
 - the disturbance of a seed is drawn once: with common random numbers the two SPSA
   evaluations of an iteration (θ ± cΔ) share one record;
 - :func:`closed_loop_losses` runs those two closed loops in ONE kernel call, interleaved,
-  each explicitly vectorised across its rows (2 lanes, or 4 with AVX: the same values, and
+  each explicitly vectorised across its rows (2 lanes, 4 with AVX, 8 with AVX-512 where
+  the rig and the controller are one vector per column: the same values, and
   the same as two calls), and sums y² and u² of (4.18) in C, in sample order, without
   writing the rows. For the linear rig it runs ``dss_split_loss``: rig and controller
   apart, the rank-one couplings of the closed-loop matrix applied through the scalars u and
@@ -39,7 +40,8 @@ from vco_cosim.tuning.linear_rig import (
 
 SOURCE = Path(__file__).with_name("c") / "dss_loop.c"
 _PD = POINTER(c_double)
-#: vector lanes of dss_loss: 0 the widest the CPU has (2 or 4: the same numbers)
+#: vector lanes of dss_loss and dss_split_loss: 0 the widest the CPU has (2, 4 or, for
+#: dss_split_loss, 8 with AVX-512: the same numbers)
 LANES = 0
 #: the outputs the loss needs, after acceleration_true (the divergence check's row)
 LOSS_ROWS = [OUTPUTS.index(c) for c in ("acceleration_true", "acceleration", "control")]
@@ -79,10 +81,26 @@ class _LastSignals:
     def get(self, lin: LinearRig, n: int, seed: int) -> tuple[np.ndarray, np.ndarray | None]:
         """d_0 .. d_n and n_0 .. n_(n-1) (None when all zero), as ``lin.signals`` draws them."""
         if self.lin is not lin or self.key != (n, seed):
-            d, noise = lin.signals(n, seed)
             self.lin, self.key = lin, (n, seed)
-            self.value = (np.ascontiguousarray(d, dtype=float), _nonzero(noise))
+            self.value = _signals(lin, n, seed)
         return self.value
+
+
+def _signals(lin: LinearRig, n: int, seed: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """``lin.signals(n, seed)``, the noise as None where it is all zero; without noise
+    (std 0: no draws from its stream, zeros) only the disturbance is made, unit white
+    noise as the draws themselves (what mean + sqrt(variance) x leaves of them)."""
+    if lin.sensor_noise_std == 0.0:
+        from vco_cosim.cosim.signals import disturbance_samples, rng_streams
+
+        d_rng, _ = rng_streams(seed)
+        spec = lin.disturbance
+        if spec.kind == "white-noise" and spec.mean == 0.0 and spec.variance == 1.0:
+            return d_rng.standard_normal(n + 1), None  # 0 + 1 x: the same samples
+        d = disturbance_samples(spec, n, lin.h, d_rng, lin.band)
+        return np.ascontiguousarray(d, dtype=float), None
+    d, noise = lin.signals(n, seed)
+    return np.ascontiguousarray(d, dtype=float), _nonzero(noise)
 
 
 def _nonzero(noise: np.ndarray) -> np.ndarray | None:
@@ -164,7 +182,7 @@ def _split_losses(
     d, noise = _SIGNALS.get(lin, n, seed)
     m, nr, nc = len(parts), rig.order, parts[0][0].shape[0]
     rig_buf = _RIG_PARTS.get(rig)
-    ctl = [_controller_parts(*p) for p in parts]
+    ctl = [_split_part(c, p) for c, p in zip(controllers, parts, strict=True)]
     states = [np.zeros(_even_above(nr) + _even_above(nc)) for _ in range(m)]
     sums = np.zeros(2 * m)
     k_stop, stopped = (c_long * m)(), (c_int * m)()
@@ -177,6 +195,12 @@ def _split_losses(
     if status != 0:
         return None
     return _losses(sums, stopped, n, weights)
+
+
+def _split_part(controller: Any, matrices: tuple[np.ndarray, ...]) -> np.ndarray:
+    """The controller's part for dss_split_loss: built with it (lean design) or here."""
+    part = getattr(controller, "split_part", None)
+    return part if part is not None else _controller_parts(*matrices)
 
 
 def _ptr(a: np.ndarray) -> Any:
