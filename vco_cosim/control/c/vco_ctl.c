@@ -21,7 +21,7 @@ static void copy_real(vco_real *dst, const double *src, long n)
 }
 
 /* sum_j row[j] x[j], left to right (the order of the Python blocks) */
-static vco_real dot(const vco_real *row, const vco_real *x, long n)
+static inline vco_real dot(const vco_real *row, const vco_real *x, long n)
 {
     long j;
     vco_real s = 0;
@@ -509,23 +509,85 @@ static void smc_advance(vco_ctl *c, vco_real y, vco_real u)
         c->x[i] = c->work[i];
 }
 
-static void linear_advance(vco_ctl *c, vco_real y)
+/* Inlined where called with a constant n, so that the compiler unrolls its loops. */
+#if defined(__GNUC__)
+#define VCO_INLINE static inline __attribute__((always_inline))
+#else
+#define VCO_INLINE static inline
+#endif
+
+/* x_{k+1} = A x_k + B y_k for a state of n */
+VCO_INLINE void advance_n(vco_ctl *c, vco_real y, long n)
 {
-    long i, n = c->n;
+    long i;
     for (i = 0; i < n; ++i)
         c->work[i] = dot(c->A + i * n, c->x, n) + c->B[i] * y;
     for (i = 0; i < n; ++i)
         c->x[i] = c->work[i];
 }
 
-vco_real vco_ctl_output(const vco_ctl *c, vco_real y)
+/* advance_n with the small state dimensions spelt out (the same operations in the same
+ * order, so the same results; only the loop overhead goes) */
+static void linear_advance(vco_ctl *c, vco_real y)
+{
+    switch (c->n) {
+    case 1: advance_n(c, y, 1); break;
+    case 2: advance_n(c, y, 2); break;
+    case 3: advance_n(c, y, 3); break;
+    case 4: advance_n(c, y, 4); break;
+    case 5: advance_n(c, y, 5); break;
+    case 6: advance_n(c, y, 6); break;
+    default: advance_n(c, y, c->n); break;
+    }
+}
+
+/* u_k = C x_k + D y_k, small state dimensions spelt out as in linear_advance */
+static vco_real linear_output(const vco_ctl *c, vco_real y)
+{
+    switch (c->n) {
+    case 1: return dot(c->C, c->x, 1) + c->D * y;
+    case 2: return dot(c->C, c->x, 2) + c->D * y;
+    case 3: return dot(c->C, c->x, 3) + c->D * y;
+    case 4: return dot(c->C, c->x, 4) + c->D * y;
+    case 5: return dot(c->C, c->x, 5) + c->D * y;
+    case 6: return dot(c->C, c->x, 6) + c->D * y;
+    default: return dot(c->C, c->x, c->n) + c->D * y;
+    }
+}
+
+/* vco_ctl_output and vco_ctl_step as static functions: a caller compiled in the same
+ * translation unit (the compiled master loop, cosim/c/fastloop.c) calls ctl_step directly
+ * and can inline it, where a call of the exported symbol in a shared library goes through
+ * the PLT. */
+static vco_real ctl_output(const vco_ctl *c, vco_real y)
 {
     vco_real x_hat[P];
     if (c->kind == VCO_CTL_SMC)
         return smc_output(c);
     if (c->kind == VCO_CTL_ADAPTIVE_LQR)
         return adaptive_estimate(c, y, x_hat);
-    return dot(c->C, c->x, c->n) + c->D * y;
+    return linear_output(c, y);
+}
+
+static vco_real ctl_step(vco_ctl *c, vco_real y)
+{
+    vco_real x_hat[P], u;
+    if (c->kind == VCO_CTL_ADAPTIVE_LQR) {
+        u = adaptive_estimate(c, y, x_hat);
+        adaptive_advance(c, y, x_hat, u);
+        return u;
+    }
+    u = ctl_output(c, y);
+    if (c->kind == VCO_CTL_SMC)
+        smc_advance(c, y, u);
+    else
+        linear_advance(c, y);
+    return u;
+}
+
+vco_real vco_ctl_output(const vco_ctl *c, vco_real y)
+{
+    return ctl_output(c, y);
 }
 
 void vco_ctl_advance(vco_ctl *c, vco_real y)
@@ -542,16 +604,5 @@ void vco_ctl_advance(vco_ctl *c, vco_real y)
 
 vco_real vco_ctl_step(vco_ctl *c, vco_real y)
 {
-    vco_real x_hat[P], u;
-    if (c->kind == VCO_CTL_ADAPTIVE_LQR) {
-        u = adaptive_estimate(c, y, x_hat);
-        adaptive_advance(c, y, x_hat, u);
-        return u;
-    }
-    u = vco_ctl_output(c, y);
-    if (c->kind == VCO_CTL_SMC)
-        smc_advance(c, y, u);
-    else
-        linear_advance(c, y);
-    return u;
+    return ctl_step(c, y);
 }

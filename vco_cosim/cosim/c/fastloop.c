@@ -29,6 +29,13 @@
 
 #include "../../control/c/vco_ctl.h"
 
+/* No SLP vectorisation of the loop (GCC -O2 has it since 12): it reads pairs of the values
+ * an FMU has just stored one by one as a 16-byte load, which store forwarding cannot serve
+ * (a stall on every step). Vectorising reorders no arithmetic: the results are the same. */
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize("no-tree-slp-vectorize")
+#endif
+
 typedef int (*get_real_t)(void *, const unsigned int *, size_t, double *);
 typedef int (*set_real_t)(void *, const unsigned int *, size_t, const double *);
 typedef int (*set_der_t)(void *, const unsigned int *, size_t, const int *, const double *);
@@ -54,7 +61,9 @@ typedef struct {
 
 /* call ids: positions in breadcrumb.CALLS (tests/cosim/test_isolation.py checks them) */
 enum { CRUMB_GET_REAL = 6, CRUMB_SET_REAL = 7, CRUMB_SET_DER = 8, CRUMB_DO_STEP = 9 };
-#define MARK(sl, call) (crumb->seq++, crumb->state = (sl)->crumb_base | (call))
+/* seq counts in a register (crumb_seq, loaded once per vco_run): the stores are the same,
+ * without a load of the volatile field before each */
+#define MARK(sl, call) (crumb->seq = ++crumb_seq, crumb->state = (sl)->crumb_base | (call))
 
 typedef struct {
     double *disturbance, *control, *acceleration, *acceleration_true;
@@ -89,7 +98,7 @@ static int run_steps(const vco_slave *s, const vco_slave *act, vco_ctl *ctrl,
 {
     static const int order1[2] = {1, 1};
     double out[3], in[3], slopes[2], F, F_end;
-    long k;
+    long k, crumb_seq = crumb->seq;
     int st;
 
     for (k = k_begin; k < k_end; ++k) {
@@ -110,7 +119,7 @@ static int run_steps(const vco_slave *s, const vco_slave *act, vco_ctl *ctrl,
             *k_stop = k;
             return VCO_DIVERGED;
         }
-        u = vco_ctl_step(ctrl, y);
+        u = ctl_step(ctrl, y); /* vco_ctl_step, called directly (same translation unit) */
         rec->control[j] = u;
         if (!isfinite(u)) {
             *k_stop = k;
