@@ -22,6 +22,17 @@
 #define VCO_FLATTEN
 #endif
 
+/* No vectorisation (GCC -O3) of the exact step of a small model: it would load the inputs
+ * and slopes, which fmi2SetReal and fmi2SetRealInputDerivatives have just stored one by
+ * one, in 16-byte pairs, which store forwarding cannot serve: a stall in every step, about
+ * as long as applying the map of a 2-state model. Vectorising reorders no arithmetic, so
+ * the results are the same bits either way; larger models keep it (their map costs more). */
+#if defined(__GNUC__) && !defined(__clang__) && VCO_NX <= 4
+#define VCO_NO_VECTORIZE __attribute__((optimize("no-tree-vectorize")))
+#else
+#define VCO_NO_VECTORIZE
+#endif
+
 /* ---- CasADi calls ------------------------------------------------------------------- */
 
 static void work_size(int (*work)(casadi_int *, casadi_int *, casadi_int *, casadi_int *),
@@ -228,7 +239,8 @@ static void invalidate_maps(VcoCore *core) {
  * sizes known here so that the compiler unrolls the loops; per row the sum runs left to
  * right, x terms first, then (G0 w0 + G1 w1) per input (the same operations
  * as the earlier loops with the sizes as arguments, so the same bits). */
-static void apply_map(const double *map, double *x, const double *w0, const double *w1) {
+VCO_NO_VECTORIZE static void apply_map(const double *map, double *x, const double *w0,
+                                 const double *w1) {
     double xn[AT_LEAST_1(VCO_NX)];
     int i, j;
     for (i = 0; i < VCO_NX; i++) {
@@ -242,7 +254,7 @@ static void apply_map(const double *map, double *x, const double *w0, const doub
 }
 
 /* x(t0 + h) by the exact discretisation for the held or ramped input (exact_step.h). */
-static int advance(VcoCore *core, double t0, double h) {
+VCO_NO_VECTORIZE static int advance(VcoCore *core, double t0, double h) {
     double w0[VCO_NW], w1[VCO_NW];
     int i, status = 0;
     const double *map = step_map(core, h, &status);
@@ -333,7 +345,7 @@ void vco_invalidate_caches(VcoCore *core) {
     invalidate_maps(core);
 }
 
-int vco_do_step(VcoCore *core, double t0, double h, int *bad_state) {
+VCO_NO_VECTORIZE int vco_do_step(VcoCore *core, double t0, double h, int *bad_state) {
     double *x = core->s.r + OFF_X, *u0 = core->s.r + OFF_U, *udot = core->s.udot;
     int i, status = advance(core, t0, h);
     if (status) return status;
