@@ -292,3 +292,15 @@ def test_a_bad_argument_aborts_the_sink_too(tmp_path) -> None:
     with pytest.raises(ConfigError, match="does not divide"):
         simulate(coupled(disturbance=SINE), None, duration=0.05, step=3e-5, sink=CsvSink(path))
     assert not path.exists()
+
+
+def test_chunks_grow_by_powers_of_two_while_quick() -> None:
+    """A chunk under GROW_BELOW_S at least doubles the next, which grows on while it would
+    still take less than GROW_BELOW_S at that pace, up to MAX_CHUNK; a slow one stays."""
+    from vco_cosim.cosim.master import CHUNK, GROW_BELOW_S, MAX_CHUNK, _next_size
+
+    assert _next_size(CHUNK, GROW_BELOW_S) == CHUNK
+    assert _next_size(CHUNK, 0.6 * GROW_BELOW_S) == 2 * CHUNK
+    assert _next_size(CHUNK, 0.2 * GROW_BELOW_S) == 4 * CHUNK  # 8 x 0.2 would pass it
+    assert _next_size(CHUNK, 0.0) == MAX_CHUNK
+    assert _next_size(MAX_CHUNK, 0.0) == MAX_CHUNK

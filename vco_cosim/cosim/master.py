@@ -58,13 +58,16 @@ if TYPE_CHECKING:  # only MemorySink.frame makes a DataFrame: a run into a file 
 __all__ = ["COLUMNS", "NullController", "SimulationResult", "performance_index", "simulate"]
 
 L_INTERVAL = 1000
-#: steps of the first chunk; a chunk that took less than GROW_BELOW_S doubles the next, up
-#: to MAX_CHUNK (every chunk a multiple of CHUNK, itself one of L_INTERVAL: the index L and
-#: the RMS figures of a chunked record are bit-identical whatever the chunking)
+#: steps of the first chunk; a chunk that took less than GROW_BELOW_S makes the next one
+#: 2, 4, ... times as long, up to MAX_CHUNK (every chunk a multiple of CHUNK, itself one of
+#: L_INTERVAL: the index L and the RMS figures of a chunked record are bit-identical
+#: whatever the chunking)
 CHUNK = 4000
 MAX_CHUNK = 16 * CHUNK
-#: a chunk shorter than this (wall seconds) doubles the next one: the per-chunk overhead
-#: fades on fast loops while a slow one still moves the progress bar every chunk
+#: a chunk shorter than this (wall seconds) grows the next one, by the largest power of two
+#: (at least 2) that keeps it under this at the same pace: the per-chunk overhead (~50 us)
+#: fades on fast loops, a fast run of 40,000 steps takes 2 chunks, while a slow one still
+#: moves the progress bar every chunk
 GROW_BELOW_S = 0.05
 #: coupling flags (Rig.coupling_flags): interpolate the disturbance, predict the actuator
 #: force's slope over the step, give the actuator the host motion's slopes
@@ -362,11 +365,21 @@ def _run_chunks(run: _Run, chunk: Callable[[int, int, np.ndarray, np.ndarray], N
             return
         _emit(run, k0, k1)
         run.progress(k1 - k0)
-        if time.perf_counter() - t_chunk < GROW_BELOW_S:
-            size = min(2 * size, MAX_CHUNK)
+        size = _next_size(size, time.perf_counter() - t_chunk)
         k0 = k1
     run.k_stop = run.n
     _check_growth(run)
+
+
+def _next_size(size: int, elapsed: float) -> int:
+    """Steps of the chunk after one of ``size`` steps that took ``elapsed`` s: if that was
+    under GROW_BELOW_S, ``size`` doubled, and doubled again while the next chunk would still
+    take less than GROW_BELOW_S at the same pace; at most MAX_CHUNK."""
+    if elapsed < GROW_BELOW_S:
+        size, elapsed = 2 * size, 2 * elapsed
+        while size < MAX_CHUNK and 2 * elapsed < GROW_BELOW_S:
+            size, elapsed = 2 * size, 2 * elapsed
+    return min(size, MAX_CHUNK)
 
 
 def _chunk_rows(run: _Run, k0: int, k1: int) -> dict[str, np.ndarray]:
