@@ -40,6 +40,26 @@ def test_table_4_3_quick_rows(quick):
     assert all(p.is_file() for p in t43.figures)
 
 
+def test_table_4_3_states_the_standard_error_over_trials_of_each_mean(quick):
+    """Each Table 4.3 mean carries its standard error over the trials, here recomputed from
+    history.csv (each trial's row at C_stop), so a rerun elsewhere can be judged by it."""
+    import pandas as pd
+
+    t43, _, _ = quick
+    hist = pd.read_csv(t43.figures[0].parent / "history.csv")
+    last = hist.sort_values("iteration").groupby("trial").tail(1)
+    by = {r["quantity"]: r for r in t43.rows}
+    for name in ("q1", "q2", "q3", "q4", "r"):
+        values = last[name].to_numpy()
+        assert by[name]["ours"] == pytest.approx(values.mean(), rel=1e-12)
+        sem = values.std(ddof=1) / math.sqrt(values.size)
+        assert by[name]["sem"] == pytest.approx(sem, rel=1e-12) and sem > 0
+    j = last["J"].to_numpy()
+    assert by["J_final"]["sem"] == pytest.approx(j.std(ddof=1) / math.sqrt(j.size), rel=1e-12)
+    assert by["J0_expected"]["sem"] == 0.0  # exact, one θ_0
+    assert all(math.isfinite(r["sem"]) for r in t43.rows)
+
+
 def test_table_4_4_quick_rows_and_lqr_manual_acceptance(quick):
     _, t44, _ = quick
     peaks = [r for r in t44.rows if r["peak_hz"] is not None]

@@ -41,6 +41,14 @@ class Reproduction:
         }
 
 
+def standard_error(values: Any) -> float:
+    """Standard error of the mean of ``values`` (sample std, ddof 1, / sqrt n); NaN for n < 2."""
+    import numpy as np
+
+    x = np.asarray(values, dtype=float).reshape(-1)
+    return float(np.std(x, ddof=1) / np.sqrt(x.size)) if x.size > 1 else float("nan")
+
+
 ReproduceFunction = Callable[[Path, dict[str, Any]], Reproduction]
 _REGISTRY: dict[str, tuple[str, ReproduceFunction]] = {}
 

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from vco_cosim.atomic import write_json
-from vco_cosim.reproduce import Reproduction, reproduction
+from vco_cosim.reproduce import Reproduction, reproduction, standard_error
 
 THESIS_43 = {"J0": 2.0176, "J_final": 0.8462, "q1": 3.0521, "q2": 4.0298, "q3": 13.8072,
              "q4": 4.1332, "r": 0.0019}  # fmt: skip
@@ -44,7 +44,8 @@ THESIS_44 = {
     ("LQR-SPSA", "S5", 407.0): -2.30,
 }
 PEAKS = {"RCO": (146.0,), "S5": (156.0, 407.0)}
-CACHE_VERSION = 3  # tuning_result.json (2: the best trial and its ψ; 3: the lean design)
+CACHE_VERSION = 4  # tuning_result.json (2: the best trial and its ψ; 3: the lean design;
+#                    4: the standard errors over trials)
 J_OPTIMAL_CACHE_VERSION = 1  # j_optimal_weights.json
 #: J(θ_k) of Fig. 4.3 measured every J_EVERY iterations (and at k = 0 and C_stop, the
 #: table's J0 and J_final): each is one more run on its own seed, apart from the SPSA pair,
@@ -145,44 +146,51 @@ def _summarise(res: Any, loss: Any, key: dict[str, Any]) -> dict[str, Any]:
         "psi_best": res.psi_tuned.tolist(),
         "wall_time_s": res.wall_time_s,
         "trials": res.trials,
+        "sem": _trial_sems(first, last, exp_final),
     }
+
+
+def _trial_sems(first: Any, last: Any, exp_final: list[float]) -> dict[str, float]:
+    """Standard error over the trials of each Table 4.3 mean (J0, J_final, E[J], q1..r)."""
+    sems = {"J0": standard_error(first["J"]), "J_final": standard_error(last["J"]),
+            "J_final_expected": standard_error(exp_final)}  # fmt: skip
+    return sems | {name: standard_error(last[name]) for name in ("q1", "q2", "q3", "q4", "r")}
 
 
 @reproduction("table4.3", "SPSA tuning of the VCO-based LQR with the RCO (mean of 16 trials)")
 def table_4_3(out_dir: Path, options: dict[str, Any]) -> Reproduction:
     data = run_tuning(out_dir, options)
+    sem = data["sem"]
     rows = [
-        _row("J0", THESIS_43["J0"], data["J0"], "(m/s^2)^2 + N^2", "measured J(θ_0)"),
-        _row(
-            "J_final",
-            THESIS_43["J_final"],
-            data["J_final"],
-            "(m/s^2)^2 + N^2",
-            "measured J(θ_Cstop)",
-        ),  # fmt: skip
-        _row("J0_expected", None, data["J0_expected"], "(m/s^2)^2 + N^2", "exact E[J]"),
-        _row(
-            "J_final_expected",
-            None,
-            data["J_final_expected"],
-            "(m/s^2)^2 + N^2",
-            "exact E[J], mean over trials",
-        ),  # fmt: skip
-    ]
+        _row("J0", THESIS_43["J0"], data["J0"], "(m/s^2)^2 + N^2", "measured J(θ_0)",
+             sem["J0"]),
+        _row("J_final", THESIS_43["J_final"], data["J_final"], "(m/s^2)^2 + N^2",
+             "measured J(θ_Cstop)", sem["J_final"]),
+        _row("J0_expected", None, data["J0_expected"], "(m/s^2)^2 + N^2", "exact E[J]", 0.0),
+        _row("J_final_expected", None, data["J_final_expected"], "(m/s^2)^2 + N^2",
+             "exact E[J], mean over trials", sem["J_final_expected"]),
+    ]  # fmt: skip
     for name, value in zip(("q1", "q2", "q3", "q4", "r"), data["psi_final"], strict=True):
-        rows.append(_row(name, THESIS_43[name], value, "-", "mean over trials at C_stop"))
+        rows.append(_row(name, THESIS_43[name], value, "-", "mean over trials at C_stop",
+                         sem[name]))  # fmt: skip
     notes = [
         f"{data['trials']} trials x {data['key']['iterations']} iterations, noise mode "
         f"{data['key']['noise']!r} (the two SPSA evaluations of an iteration share one "
         f"disturbance record), wall time {data['wall_time_s']:.1f} s",
         f"J of the controller from the mean Q, R: E[J] = {data['J_of_mean_psi_expected']:.4f}",
+        "sem = standard error of the mean over the trials (J0_expected is exact: one θ_0); "
+        "each trial's SPSA path is sensitive to rounding (another CPU or BLAS gives other "
+        "paths), its mean is what reproduces, within these errors",
     ]
     figs = [p for p in (out_dir / "fig4_3_tuning.png",) if p.is_file()]
     return Reproduction("table4.3", "Tuning result (mean of trials)", rows, figs, notes)
 
 
-def _row(quantity: str, thesis: float | None, ours: float, unit: str, what: str) -> dict:
-    return {"quantity": quantity, "what": what, "thesis": thesis, "ours": ours, "unit": unit}
+def _row(
+    quantity: str, thesis: float | None, ours: float, unit: str, what: str, sem: float
+) -> dict:
+    return {"quantity": quantity, "what": what, "thesis": thesis, "ours": ours, "sem": sem,
+            "unit": unit}  # fmt: skip
 
 
 # --------------------------------------------------------------------------- Table 4.4

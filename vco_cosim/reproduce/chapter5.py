@@ -52,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from vco_cosim.reproduce import Reproduction, reproduction
+from vco_cosim.reproduce import Reproduction, reproduction, standard_error
 
 THESIS_53 = {
     "S1": (4.7621e3, 6.9335e2, 5.4449e2),
@@ -409,24 +409,21 @@ def _rows(results: list[dict], labels: list[str], snr_db: float | None) -> list[
             thesis = THESIS_53[label][THESIS_COLUMN[name]] if snr_db is None else None
             rows.append({"structure": label, "controller": name, "sensor_noise": noise,
                          "trials": len(res), "thesis": thesis, "ours": float(np.mean(sums)),
-                         "sem": _sem(sums), "unit": "(m/s^2)^2 s"})  # fmt: skip
+                         "sem": standard_error(sums), "unit": "(m/s^2)^2 s"})  # fmt: skip
         thesis_ratio = THESIS_53[label][2] / THESIS_53[label][1] - 1.0
         for name in ADAPTIVE:
             diff = np.array([r["sum"][name] / r["sum"]["VCO-LQR-C"] - 1.0 for r in res])
             rows.append({"structure": label, "controller": ratio_label(name),
                          "sensor_noise": noise, "trials": len(res),
                          "thesis": thesis_ratio if snr_db is None else None,
-                         "ours": float(np.mean(diff)), "sem": _sem(diff), "unit": "-"})  # fmt: skip
+                         "ours": float(np.mean(diff)), "sem": standard_error(diff),
+                         "unit": "-"})  # fmt: skip
     return rows
 
 
 def ratio_label(name: str) -> str:
     """Row label of the paired ratio A/C - 1 of an adaptive controller."""
     return "A/C - 1 (paired)" if name == "VCO-LQR-A" else f"A/C - 1 (paired, {name})"
-
-
-def _sem(x: np.ndarray) -> float:
-    return float(np.std(x, ddof=1) / math.sqrt(x.size)) if x.size > 1 else math.nan
 
 
 def _traces(results: list[dict], labels: list[str]) -> dict:
