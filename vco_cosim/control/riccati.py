@@ -334,13 +334,7 @@ def _eig_condition(a: Array) -> tuple[NDArray[np.complex128], Array]:
     of :func:`eig_left_right`: what they give up to the rounding of those sums (numpy's
     complex product may be fused), a relative ~n u of kappa, which the certificate's
     EIG_SAFETY covers many times over (tests/control/test_riccati_lean.py)."""
-    if not np.all(np.isfinite(a)):
-        raise ValueError("array must not contain infs or NaNs")
-    wr, wi, vl, vr, info = lapack.dgeev(
-        a, compute_vl=1, compute_vr=1, lwork=_geev_lwork(a.shape[0])
-    )
-    if info != 0:
-        raise np.linalg.LinAlgError(f"eigenvalues not found (dgeev info {info})")
+    wr, wi, vl, vr = _dgeev(a)
     ml, mr, dots = np.abs(vl), np.abs(vr), np.abs(np.sum(vl * vr, axis=0))
     if np.any(wi):
         j = np.flatnonzero(wi > 0)
@@ -355,6 +349,19 @@ def _eig_condition(a: Array) -> tuple[NDArray[np.complex128], Array]:
     return wr + 1j * wi, kappa
 
 
+def _dgeev(a: Array) -> tuple[Array, Array, Array, Array]:
+    """LAPACK dgeev of a finite real matrix: (wr, wi, vl, vr), its real and imaginary
+    eigenvalue parts and left, right eigenvector columns (as dgeev packs them)."""
+    if not np.all(np.isfinite(a)):
+        raise ValueError("array must not contain infs or NaNs")
+    wr, wi, vl, vr, info = lapack.dgeev(
+        a, compute_vl=1, compute_vr=1, lwork=_geev_lwork(a.shape[0])
+    )
+    if info != 0:
+        raise np.linalg.LinAlgError(f"eigenvalues not found (dgeev info {info})")
+    return wr, wi, vl, vr
+
+
 @cache
 def _geev_lwork(n: int) -> int:
     """dgeev's optimal workspace for order n with both eigenvector sets (asked once)."""
@@ -367,13 +374,7 @@ def eig_left_right(a: Array) -> tuple[NDArray[np.complex128], Array, Array]:
     right=True)`` (LAPACK dgeev, called directly; its columns paired into complex
     vectors as scipy pairs them, real vectors where every eigenvalue is real)."""
     a = np.asarray(a, dtype=float)
-    if not np.all(np.isfinite(a)):
-        raise ValueError("array must not contain infs or NaNs")
-    wr, wi, vl, vr, info = lapack.dgeev(
-        a, compute_vl=1, compute_vr=1, lwork=_geev_lwork(a.shape[0])
-    )
-    if info != 0:
-        raise np.linalg.LinAlgError(f"eigenvalues not found (dgeev info {info})")
+    wr, wi, vl, vr = _dgeev(a)
     ev = wr + 1j * wi
     if not np.any(wi):
         return ev, vl, vr
