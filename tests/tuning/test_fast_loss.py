@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import platform
+import shutil
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
@@ -235,3 +238,55 @@ def test_other_disturbances_are_the_rigs_too() -> None:
     d, noise = fast_loss._signals(lin, 4000, 17)
     np.testing.assert_array_equal(d, lin.signals(4000, 17)[0])
     assert noise is None and abs(np.mean(d) - 0.5) < 0.2
+
+
+@pytest.mark.parametrize("noise_std", [0.0, 0.3])
+def test_two_and_four_lanes_of_the_closed_loop_matrix_give_the_same_numbers(
+    monkeypatch, noise_std
+) -> None:
+    """dss_loss (the closed-loop matrix, the kernel of rigs other than SampledRig): its AVX
+    copy, where the CPU has it, adds what the 2-lane copy adds in the same order."""
+    lin = linear_rig(noise_std)
+    monkeypatch.setattr(fast_loss, "_split_kernel", lambda: None)
+    found = {}
+    for lanes in (0, 2, 4):
+        monkeypatch.setattr(fast_loss, "LANES", lanes)
+        found[lanes] = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=6)
+    assert found[0] == found[2] == found[4]
+
+
+@pytest.mark.parametrize("noise_std", [0.0, 0.3])
+def test_without_any_kernel_the_loss_is_simulate_linears(monkeypatch, noise_std) -> None:
+    """No C compiler: every kernel None, the loss of simulate_linear's rows (loss_418),
+    equal to the compiled loss to the rounding of the loop."""
+    lin = linear_rig(noise_std)
+    fast = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=5)
+    for name in ("_kernel", "_loss_kernel", "_split_kernel"):
+        monkeypatch.setattr(fast_loss, name, lambda: None)
+    slow = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=5)
+    for ctrl, got, ref in zip((LQR_MANUAL, OTHER), slow, fast, strict=True):
+        run = simulate_linear(lin, ctrl, 0.2, seed=5)
+        assert got == _loss_418_of_rows(
+            np.column_stack([run[c] for c in ("acceleration_true", "acceleration", "control")])
+        )
+        assert got == pytest.approx(ref, rel=_loop_rounding_tol(lin, ctrl, 4000))
+
+
+@pytest.mark.skipif(
+    shutil.which("clang") is None or platform.machine() != "x86_64", reason="no clang on x86-64"
+)
+def test_a_clang_build_gives_the_gcc_builds_numbers(monkeypatch, tmp_path) -> None:
+    """clang (no optimize("fp-contract=off"), no __builtin_shuffle) builds the kernel with
+    its 2- and 4-lane loops: element-wise IEEE arithmetic, no FMA on x86-64 without -march,
+    so the numbers of GCC's build for any lane count asked."""
+    lin = linear_rig(0.3)
+    monkeypatch.setattr(fast_loss, "LANES", 2)
+    ref = fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=4)
+    monkeypatch.setenv("CC", "clang")
+    monkeypatch.setenv("VCO_COSIM_CACHE", str(tmp_path))
+    fn = fast_loss._split_kernel.__wrapped__()
+    assert fn is not None, "dss_loop.c does not build with clang"
+    monkeypatch.setattr(fast_loss, "_split_kernel", lambda: fn)
+    for lanes in (0, 2, 4, 8):
+        monkeypatch.setattr(fast_loss, "LANES", lanes)
+        assert fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=4) == ref

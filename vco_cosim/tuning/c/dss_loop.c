@@ -326,7 +326,11 @@ SPLIT_LOOP(split_loop_v4, split_step_v4, AVX)
 SPLIT_RUN(split_run_v4, split_loop_v4, __attribute__((target("avx"))))
 
 /* 8 lanes (AVX-512F): the RCO's rig and controller parts are one vector per column. The
- * target has FMA, so contraction is switched off: the same products and sums as above. */
+ * target has FMA, so contraction is switched off: the same products and sums as above.
+ * GCC only: clang ignores optimize("fp-contract=off") (it would fuse) and has no
+ * __builtin_shuffle; there the 4 and 2 lanes run, the same numbers. */
+#if !defined(__clang__)
+#define HAVE_V8 1
 typedef double v8d __attribute__((vector_size(64)));
 #define AVX512 __attribute__((target("avx512f"), optimize("fp-contract=off"), always_inline))
 SPLIT_STEP(split_step_v8, v8d, 8, AVX512)
@@ -414,6 +418,7 @@ rco_pair_v8(long n, long m, const double *rig, const double *const *ctl,
     }
     for (j = 0; j < 2 * m; j++) sums[j] = acc[j];
 }
+#endif /* HAVE_V8 */
 #endif
 
 /* Rows padded to rp, cp: multiples of 4 above nr and nc; lanes as dss_loss, and 8 (AVX-512F,
@@ -430,7 +435,7 @@ int dss_split_loss(long n, long m, long nr, long nc, const double *rig,
         k_stop[s] = n;
         sums[2 * s] = sums[2 * s + 1] = 0.0;
     }
-#ifdef HAVE_V4
+#ifdef HAVE_V8
     if ((lanes == 0 || lanes == 8) && rp % 8 == 0 && cp % 8 == 0 &&
         __builtin_cpu_supports("avx512f")) {
         if (nr == 6 && nc == 4)
@@ -440,6 +445,8 @@ int dss_split_loss(long n, long m, long nr, long nc, const double *rig,
                          k_stop, stopped);
         return 0;
     }
+#endif
+#ifdef HAVE_V4
     if (lanes != 2 && __builtin_cpu_supports("avx")) {
         split_run_v4(n, m, nr, rp, nc, cp, rig, ctl, state, d, noise, bound, sums, k_stop,
                      stopped);
