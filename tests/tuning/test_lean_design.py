@@ -176,3 +176,30 @@ def test_one_c_call_is_the_python_driven_steps_to_the_bit(designer) -> None:
                 np.testing.assert_array_equal(getattr(one, name), getattr(driven, name))
             compared += 1
     assert compared >= 60
+
+
+def test_capsules_of_another_signature_are_not_called(monkeypatch) -> None:
+    """A scipy whose Cython LAPACK takes other arguments (e.g. 64-bit ints): not called."""
+    if lean_design._lapack() is None:
+        pytest.skip("scipy without cython_lapack")
+    other = lean_design._SIGNATURES["dgeev"].replace("int *", "int64_t *")
+    monkeypatch.setitem(lean_design._SIGNATURES, "dgeev", other)
+    assert lean_design._lapack.__wrapped__() is None
+    monkeypatch.setattr(lean_design, "_SIGNATURES", {"dgeevx": other})
+    assert lean_design._lapack.__wrapped__() is None  # no such export
+
+
+def test_without_the_capsules_the_loop_is_the_python_driven_ones_to_the_bit(
+    designer, monkeypatch
+) -> None:
+    """No usable LAPACK capsule: lean_loop drives the same C steps through scipy's
+    wrappers, the same numbers and the same points refused."""
+    points = _weights(30, seed=5)
+    one = [lean_design.lean_loop(designer._lean, psi) for psi in points]
+    monkeypatch.setattr(lean_design, "_lapack", lambda: None)
+    for psi, ref in zip(points, one, strict=True):
+        got = lean_design.lean_loop(designer._lean, psi)
+        assert (got is None) == (ref is None)
+        if ref is not None:
+            for name in ("A", "B", "C", "D", "split_part"):
+                np.testing.assert_array_equal(getattr(got, name), getattr(ref, name))

@@ -428,3 +428,46 @@ def test_trials_of_an_fmu_loss_are_never_forked(rco_loss, monkeypatch):
         with pytest.raises(Chosen):
             tune(loss, TuningSettings(iterations=2), trials=2, workers=2)
     assert asked == ["fork", "spawn"]
+
+
+def _without_c(monkeypatch) -> None:
+    """As on a machine without a C compiler: no lean C steps, no compiled loss loop."""
+    from vco_cosim.tuning import fast_loss, lean_design
+
+    monkeypatch.setattr(lean_design, "_functions", lambda: None)
+    for name in ("_kernel", "_loss_kernel", "_split_kernel"):
+        monkeypatch.setattr(fast_loss, name, lambda: None)
+
+
+@pytest.mark.parametrize("psi", [np.ones(5), np.array([3.0, 4.0, 13.8, 4.1, 2e-3])])
+def test_without_a_compiler_the_lean_loop_is_the_python_design(rco_loss, psi, monkeypatch):
+    """The Python path of LqrDesigner.loop: the unrefined gain's compensator, one-LU
+    Tustin map; the C path's loop to the rounding (LEAN_RTOL)."""
+    from vco_cosim.control.lqr import lqg_compensator
+    from vco_cosim.tuning.rco import _tustin_one_lu
+
+    lean = replace(rco_loss.designer, lean=True)
+    fast = lean.loop(psi)
+    _without_c(monkeypatch)
+    slow = lean.loop(psi)
+    ref = _tustin_one_lu(
+        lqg_compensator(lean._plant, lean.gain(psi, refine=False), lean._L), lean.sample_time
+    )
+    assert getattr(slow, "split_part", None) is None
+    for name in "ABCD":
+        np.testing.assert_array_equal(getattr(slow, name), getattr(ref, name))
+        a, b = getattr(fast, name), getattr(slow, name)
+        assert np.max(np.abs(a - b)) <= LEAN_RTOL * np.max(np.abs(b)), name
+
+
+def test_without_a_compiler_a_lean_trial_runs_from_the_same_start(rco_loss, monkeypatch):
+    """Chapter 4's tuning (lean design, simulated loss) with every C kernel unavailable:
+    the trial runs, its J(θ_0) the compiled one's to the rounding (LEAN_RTOL)."""
+    loss = replace(rco_loss, designer=replace(rco_loss.designer, lean=True), duration=0.05)
+    settings = TuningSettings(iterations=3, duration=0.05)
+    fast = run_trial(loss, settings, 0, 1)
+    _without_c(monkeypatch)
+    slow = run_trial(loss, settings, 0, 1)
+    assert list(slow["iteration"]) == [0, 1, 2, 3]
+    assert np.all(np.isfinite(slow[["J", "J_plus", "J_minus"]].to_numpy()[:3]))
+    assert slow["J"].iloc[0] == pytest.approx(fast["J"].iloc[0], rel=LEAN_RTOL)

@@ -15,6 +15,7 @@ test_lean_design.py bounds each step).
 
 from __future__ import annotations
 
+import re
 from ctypes import c_double, c_long, c_void_p
 from dataclasses import dataclass
 from functools import cache
@@ -116,28 +117,56 @@ class _Work:
             at += size
 
 
+#: the C signatures lqr_lean.c's prototypes assume, as scipy's capsules name them (its
+#: Cython types d = double, dselect2 = int (d *, d *)): another ABI (e.g. 64-bit ints) is
+#: not called, the steps are then driven from Python
+_SIGNATURES = {
+    "dgebal": "void (char *, int *, d *, int *, int *, int *, d *, int *)",
+    "dgeev": "void (char *, char *, int *, d *, int *, d *, d *, d *, int *, d *, int *, d *, "
+    "int *, int *)",
+    "dgees": "void (char *, char *, dselect2 *, int *, d *, int *, int *, d *, d *, d *, "
+    "int *, d *, int *, int *, int *)",
+}
+_PYX_TYPE = re.compile(r"__pyx_t_\w*?cython_lapack_")
+
+
 @cache
 def _lapack() -> tuple[Any, Any] | None:
     """(pointers to dgebal, dgeev, dgees; their workspace sizes for the RCO's order) as
     scipy exports them for Cython, or None (then the steps are driven from Python)."""
     import ctypes
 
-    try:
-        from scipy.linalg import cython_lapack
-    except ImportError:  # pragma: no cover - scipy without its Cython exports
+    ptrs = _capsule_pointers()
+    if ptrs is None:
         return None
-    api = ctypes.PyDLL(None)  # the C API, its prototypes set here (not on ctypes.pythonapi)
-    api.PyCapsule_GetName.restype = ctypes.c_char_p
-    api.PyCapsule_GetName.argtypes = [ctypes.py_object]
-    api.PyCapsule_GetPointer.restype = ctypes.c_void_p
-    api.PyCapsule_GetPointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
-    ptrs = []
-    for name in ("dgebal", "dgeev", "dgees"):
-        cap = cython_lapack.__pyx_capi__[name]
-        ptrs.append(api.PyCapsule_GetPointer(cap, api.PyCapsule_GetName(cap)))
     n = _ORDER
     lwork = (ctypes.c_int * 3)(max(4 * 2 * n, 1), _gees_lwork(2 * n), _geev_lwork(n))
     return (c_void_p * 3)(*ptrs), lwork
+
+
+def _capsule_pointers() -> list[int] | None:
+    """The addresses of scipy's Cython dgebal, dgeev, dgees, or None where scipy has no
+    such exports or they are not of :data:`_SIGNATURES`."""
+    import ctypes
+
+    try:
+        from scipy.linalg import cython_lapack
+
+        api = ctypes.PyDLL(None)  # the C API, its prototypes set here (not ctypes.pythonapi)
+        api.PyCapsule_GetName.restype = ctypes.c_char_p
+        api.PyCapsule_GetName.argtypes = [ctypes.py_object]
+        api.PyCapsule_GetPointer.restype = ctypes.c_void_p
+        api.PyCapsule_GetPointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
+        ptrs = []
+        for name, signature in _SIGNATURES.items():
+            cap = cython_lapack.__pyx_capi__[name]
+            c_name = api.PyCapsule_GetName(cap)
+            if _PYX_TYPE.sub("", c_name.decode()) != signature:
+                return None
+            ptrs.append(api.PyCapsule_GetPointer(cap, c_name))
+    except (ImportError, AttributeError, KeyError, OSError, TypeError, ValueError):
+        return None
+    return ptrs if all(ptrs) else None
 
 
 _ORDER = 4  # the design plant's order (actuator + VCO, (2.8))
