@@ -4,6 +4,7 @@ the Python block it was designed as."""
 from __future__ import annotations
 
 import pickle
+import platform
 
 import numpy as np
 import pytest
@@ -56,3 +57,40 @@ def test_reset_and_pickle_restart_the_law() -> None:
     assert np.array_equal(first, again) and np.array_equal(first, _outputs(copy, y))
     assert copy.kind == "smc" and copy.sample_time == TS
     assert np.array_equal(fastpath.kernel_params(copy), np.array(block.kernel_params))
+
+
+def _linear_reference(a, b, c, d, y: np.ndarray) -> np.ndarray:
+    """u_k = C x_k + D y_k, x_{k+1} = A x_k + B y_k with vco_ctl.c's sums: each product
+    added to a 0.0 in index order, then the y term (Python floats, IEEE double)."""
+    n = a.shape[0]
+    x, out = [0.0] * n, []
+    for v in y.tolist():
+        s = 0.0
+        for j in range(n):
+            s += float(c[0, j]) * x[j]
+        out.append(s + float(d[0, 0]) * v)
+        rows = []
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                s += float(a[i, j]) * x[j]
+            rows.append(s + float(b[i, 0]) * v)
+        x = rows
+    return np.array(out)
+
+
+@pytest.mark.skipif(platform.machine() != "x86_64", reason="other ISAs may fuse multiply-adds")
+@pytest.mark.parametrize("n", [1, 2, 4, 6, 7, 9])
+def test_the_linear_law_is_its_sums_in_order_unrolled_or_not(n: int) -> None:
+    """The kernel's linear law, spelt out for n <= 6 (ctl_step) or looped (n > 6), adds
+    the same products in the same order: bit for bit the sequential sums (x86-64 without
+    -march has no FMA, so nothing is contracted)."""
+    from cosim_helpers import LinearController
+
+    rng = np.random.default_rng(n)
+    a = rng.standard_normal((n, n))
+    a *= 0.9 / max(abs(np.linalg.eigvals(a)))  # stable: the state stays of one scale
+    b, c, d = rng.standard_normal((n, 1)), rng.standard_normal((1, n)), rng.standard_normal((1, 1))
+    y = _signal(3000, seed=n)
+    block = KernelBlock(_stored(LinearController(a, b, c, d, TS)))
+    np.testing.assert_array_equal(_outputs(block, y), _linear_reference(a, b, c, d, y))
