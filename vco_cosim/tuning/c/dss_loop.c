@@ -327,9 +327,10 @@ SPLIT_RUN(split_run_v4, split_loop_v4, __attribute__((target("avx"))))
 
 /* 8 lanes (AVX-512F): the RCO's rig and controller parts are one vector per column. The
  * target has FMA, so contraction is switched off: the same products and sums as above.
- * GCC only: clang ignores optimize("fp-contract=off") (it would fuse) and has no
- * __builtin_shuffle; there the 4 and 2 lanes run, the same numbers. */
-#if !defined(__clang__)
+ * GCC 5 or later only (the first to ask __builtin_cpu_supports for avx512f): clang
+ * ignores optimize("fp-contract=off") (it would fuse) and has no __builtin_shuffle; there
+ * the 4 and 2 lanes run, the same numbers. */
+#if !defined(__clang__) && __GNUC__ >= 5
 #define HAVE_V8 1
 typedef double v8d __attribute__((vector_size(64)));
 #define AVX512 __attribute__((target("avx512f"), optimize("fp-contract=off"), always_inline))
