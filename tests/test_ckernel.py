@@ -126,3 +126,36 @@ def test_unwritable_home_still_gets_a_cache(tmp_path, source, monkeypatch) -> No
     monkeypatch.setattr(ckernel.tempfile, "tempdir", str(tmp_path))
     assert answer(ckernel.load_kernel(source, "answer")) == 42.0
     assert libraries(tmp_path / f"vco-cosim-{os.getuid()}" / "kernels")
+
+
+def _cpu_has(*flags: str) -> bool:
+    try:
+        info = Path("/proc/cpuinfo").read_text().split()
+    except OSError:
+        return False
+    return all(f in info for f in flags)
+
+
+MUL_ADD = "double vco_test_mul_add(double a, double b, double c) { return a * b + c; }\n"
+
+
+@pytest.mark.skipif(not _cpu_has("fma", "avx2"), reason="needs a CPU with FMA to run the build")
+def test_a_compiler_whose_target_has_fma_does_not_fuse(cache, tmp_path, monkeypatch) -> None:
+    """A gcc whose default target has FMA (here -march=x86-64-v3, as distributions with an
+    x86-64-v3 baseline build): a * b + c rounds the product, as on plain x86-64. With
+    a = 1 + 2^-30, b = 1 - 2^-30, c = -1 the exact product 1 - 2^-60 rounds to 1 (a
+    product, then a sum: 0), where one fused rounding gives -2^-60."""
+    wrapper = tmp_path / "gcc-v3"
+    wrapper.write_text(f'#!/bin/sh\nexec {shutil.which("gcc")} -march=x86-64-v3 "$@"\n')
+    wrapper.chmod(0o755)
+    probe = subprocess.run([str(wrapper), "-E", "-x", "c", os.devnull], capture_output=True)
+    if probe.returncode != 0:
+        pytest.skip("gcc without -march=x86-64-v3 (older than 11)")
+    monkeypatch.setenv("CC", str(wrapper))
+    source = tmp_path / "mul_add.c"
+    source.write_text(MUL_ADD)
+    fn = ckernel.load_kernel(source, "mul_add").vco_test_mul_add
+    fn.restype, fn.argtypes = ctypes.c_double, [ctypes.c_double] * 3
+    a, b = 1.0 + 2.0**-30, 1.0 - 2.0**-30
+    assert a * b - 1.0 == 0.0  # Python: the product rounded first
+    assert fn(a, b, -1.0) == 0.0

@@ -26,7 +26,11 @@ from pathlib import Path
 
 from vco_cosim.paths import user_cache_dir
 
-BASE_FLAGS = ("-shared", "-fPIC")
+#: no contraction into fused multiply-adds, whatever the compiler's default target: where
+#: that has FMA (x86-64-v3 defaults, aarch64) GCC fuses by default, and the kernels' copies
+#: (lanes, unrolled laws) would no longer add the same products alike; on plain x86-64
+#: (no FMA) the same machine code
+BASE_FLAGS = ("-shared", "-fPIC", "-ffp-contract=off")
 ID_SYMBOL = "vco_kernel_id"
 
 
