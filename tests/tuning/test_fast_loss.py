@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import platform
 import shutil
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from vco_cosim.ckernel import kernel_function
 from vco_cosim.control.design import design_controller
 from vco_cosim.cosim.config import RigConfig
 from vco_cosim.tuning import fast_loss
@@ -290,3 +293,33 @@ def test_a_clang_build_gives_the_gcc_builds_numbers(monkeypatch, tmp_path) -> No
     for lanes in (0, 2, 4, 8):
         monkeypatch.setattr(fast_loss, "LANES", lanes)
         assert fast_loss.closed_loop_losses(lin, [LQR_MANUAL, OTHER], 0.2, seed=4) == ref
+
+
+def _cpu_flags() -> set[str]:
+    """This CPU's feature flags as Linux lists them (empty where there is no such list)."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        return set()
+    return next((set(ln.split(":", 1)[1].split()) for ln in lines if ln.startswith("flags")), set())
+
+
+@pytest.mark.skipif(fast_loss._split_kernel() is None, reason="no C compiler")
+def test_the_lanes_asked_are_the_lanes_run_where_the_cpu_has_them() -> None:
+    """The copy dss_loss and dss_split_loss run: the one asked (0: the widest) where the
+    CPU has it by its /proc/cpuinfo flags (read apart from __builtin_cpu_supports), else
+    the next narrower; 8 lanes only where built and for rows that fill 8-lane vectors."""
+    from ctypes import c_long
+
+    def fn(name: str, args: list) -> Any:
+        got = kernel_function(fast_loss.SOURCE, "dss_loop", name, args, "-O3")
+        assert got is not None
+        return got
+
+    flags = _cpu_flags() if platform.machine() in ("x86_64", "AMD64") else set()
+    four = 4 if "avx" in flags else 2
+    rco = 8 if four == 4 and "avx512f" in flags and fn("dss_v8_built", [])() else four
+    loss, split = fn("dss_loss_lanes", [c_long]), fn("dss_split_lanes", [c_long] * 3)
+    assert [loss(lanes) for lanes in (0, 2, 4)] == [four, 2, four]
+    assert [split(lanes, 6, 4) for lanes in (0, 2, 4, 8)] == [rco, 2, four, rco]  # the RCO's
+    assert split(8, 8, 4) == four  # 12 rig rows: not one 8-lane vector per column

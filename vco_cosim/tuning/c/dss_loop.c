@@ -188,6 +188,14 @@ run_v4(long n, long m, long nx, long np, const double *const *Mt, const double *
 }
 #endif
 
+/* The copy dss_loss runs for the lanes asked: 4 (AVX, where the CPU has it) or 2. */
+int dss_loss_lanes(long lanes) {
+#ifdef HAVE_V4
+    if (lanes != 2 && __builtin_cpu_supports("avx")) return 4;
+#endif
+    return 2;
+}
+
 /* lanes: 0 the widest the CPU has, 2 or 4 to choose (4 falls back to 2 without AVX). */
 int dss_loss(long n, long m, long nx, long np, const double *const *Mt,
              const double *const *Et, double *const *x, const double *restrict d,
@@ -201,7 +209,7 @@ int dss_loss(long n, long m, long nx, long np, const double *const *Mt,
         sums[2 * s] = sums[2 * s + 1] = 0.0;
     }
 #ifdef HAVE_V4
-    if (lanes != 2 && __builtin_cpu_supports("avx")) {
+    if (dss_loss_lanes(lanes) == 4) {
         run_v4(n, m, nx, np, Mt, Et, x, d, noise, bound, sums, k_stop, stopped);
         return 0;
     }
@@ -422,6 +430,29 @@ rco_pair_v8(long n, long m, const double *rig, const double *const *ctl,
 #endif /* HAVE_V8 */
 #endif
 
+/* The copy dss_split_loss runs for the lanes asked and nr rig, nc controller states: 8
+ * (AVX-512F, where built and the padded rows are multiples of 8), 4 (AVX) or 2. */
+int dss_split_lanes(long lanes, long nr, long nc) {
+#ifdef HAVE_V8
+    if ((lanes == 0 || lanes == 8) && (nr + 4) / 4 % 2 == 0 && (nc + 4) / 4 % 2 == 0 &&
+        __builtin_cpu_supports("avx512f"))
+        return 8; /* rp = (nr + 4) / 4 * 4 and cp a multiple of 8 */
+#endif
+#ifdef HAVE_V4
+    if (lanes != 2 && __builtin_cpu_supports("avx")) return 4;
+#endif
+    return 2;
+}
+
+/* 1 where the AVX-512F copies are built (GCC >= 5 on x86-64), else 0. */
+int dss_v8_built(void) {
+#ifdef HAVE_V8
+    return 1;
+#else
+    return 0;
+#endif
+}
+
 /* Rows padded to rp, cp: multiples of 4 above nr and nc; lanes as dss_loss, and 8 (AVX-512F,
  * where rp and cp are multiples of 8; otherwise 4, then 2: the same numbers). */
 int dss_split_loss(long n, long m, long nr, long nc, const double *rig,
@@ -437,8 +468,7 @@ int dss_split_loss(long n, long m, long nr, long nc, const double *rig,
         sums[2 * s] = sums[2 * s + 1] = 0.0;
     }
 #ifdef HAVE_V8
-    if ((lanes == 0 || lanes == 8) && rp % 8 == 0 && cp % 8 == 0 &&
-        __builtin_cpu_supports("avx512f")) {
+    if (dss_split_lanes(lanes, nr, nc) == 8) {
         if (nr == 6 && nc == 4)
             rco_pair_v8(n, m, rig, ctl, state, d, noise, bound, sums, k_stop, stopped);
         else
@@ -448,7 +478,7 @@ int dss_split_loss(long n, long m, long nr, long nc, const double *rig,
     }
 #endif
 #ifdef HAVE_V4
-    if (lanes != 2 && __builtin_cpu_supports("avx")) {
+    if (dss_split_lanes(lanes, nr, nc) == 4) {
         split_run_v4(n, m, nr, rp, nc, cp, rig, ctl, state, d, noise, bound, sums, k_stop,
                      stopped);
         return 0;
