@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 from cosim_helpers import damping_controller, max_rel_error, replay
 
@@ -216,3 +217,26 @@ def test_stable_runs_are_never_called_growing(fmus, kind) -> None:
             assert levels.size == 100
             for end in range(3, levels.size + 1):
                 assert sustained_growth(levels[:end], drive[:end]) is None, (seed, end)
+
+
+def test_without_gcc_the_record_is_the_python_loops_to_the_bit(fmus, tmp_path, monkeypatch) -> None:
+    """No compiler: the run falls back to the generic (Python) loop itself, not to another
+    path, so its record is that loop's; the compiled loop's to its rounding (as above)."""
+    cfg = lqr_config(duration=0.05)
+    with build_rig(cfg) as rig:
+        ctrl = design_from_config(cfg, rig)
+        slow = simulate(rig, ctrl, fast_path=False)
+        fast = simulate(rig, ctrl) if fastpath.load_library() is not None else slow
+    monkeypatch.setenv("VCO_COSIM_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(ckernel.shutil, "which", lambda name: None)
+    fastpath.load_library.cache_clear()
+    try:
+        with build_rig(cfg) as rig, pytest.warns(RuntimeWarning, match="no C compiler"):
+            res = simulate(rig, design_from_config(cfg, rig))
+    finally:
+        fastpath.load_library.cache_clear()
+    assert not res.fast_path
+    pd.testing.assert_frame_equal(res.data, slow.data, check_exact=True)
+    for column in fast.data.columns:
+        a, b = fast.data[column].to_numpy(), res.data[column].to_numpy()
+        assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b)), column
