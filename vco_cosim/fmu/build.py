@@ -38,8 +38,9 @@ INPUT_PORTS = {
     "host_velocity",
 }
 #: -O3 (vectorising, inlining the generated model into the RK4 loop) keeps IEEE double
-#: arithmetic as written: no -ffast-math, and no -march (no FMA contraction on x86-64)
-CFLAGS = ["-std=c99", "-O3", "-fPIC", "-shared", "-fvisibility=hidden"]
+#: arithmetic as written: no -ffast-math, no -march, and no FMA contraction even where the
+#: compiler's default target has FMA (-ffp-contract=off, as ckernel.BASE_FLAGS)
+CFLAGS = ["-std=c99", "-O3", "-ffp-contract=off", "-fPIC", "-shared", "-fvisibility=hidden"]
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 

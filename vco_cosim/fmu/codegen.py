@@ -21,7 +21,7 @@ import casadi as ca
 from vco_cosim.fmu.modelica_ode import ExplicitOde
 
 #: Version of the C wrapper and of the code layout; part of every FMU's source hash.
-TEMPLATE_VERSION = "vco-fmi2-5"
+TEMPLATE_VERSION = "vco-fmi2-6"
 
 C_DIR = Path(__file__).with_name("c")
 #: the project's own C sources of the wrapper (hashed into every FMU's identity)

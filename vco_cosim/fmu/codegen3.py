@@ -15,7 +15,7 @@ from vco_cosim.fmu import codegen
 from vco_cosim.fmu.codegen import FmuSpec, _num, _Var
 from vco_cosim.fmu.modelica_ode import ExplicitOde
 
-TEMPLATE_VERSION = "vco-fmi3-4"
+TEMPLATE_VERSION = "vco-fmi3-5"
 PLATFORM = "x86_64-linux"
 OWN_C_FILES = ("vco_fmi3.c", "vco_core.c", "vco_core.h", "exact_step.c", "exact_step.h")
 FMI3_HEADERS = ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")

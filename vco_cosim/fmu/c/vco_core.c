@@ -125,16 +125,23 @@ static const double *time_part(VcoCore *core, const double *p, double t) {
     return c->q[k];
 }
 
-int vco_update(VcoCore *core) {
+/* The generated functions' arguments at the current point: t, x, u, p and the
+ * time-dependent parameters */
+static void model_args(VcoCore *core, const casadi_real *arg[5]) {
     double *r = core->s.r;
-    const casadi_real *arg[5];
-    casadi_real *res[3];
-    if (!core->s.dirty) return 0;
     arg[4] = time_part(core, r + OFF_P, core->s.time);
     arg[0] = &core->s.time;
     arg[1] = r + OFF_X;
     arg[2] = r + OFF_U;
     arg[3] = r + OFF_P;
+}
+
+int vco_update(VcoCore *core) {
+    double *r = core->s.r;
+    const casadi_real *arg[5];
+    casadi_real *res[3];
+    if (!core->s.dirty) return 0;
+    model_args(core, arg);
     res[0] = r + OFF_DX;
     res[1] = r + OFF_Z;
     res[2] = r + OFF_PC;
@@ -148,11 +155,7 @@ int vco_update_z(VcoCore *core) {
     const casadi_real *arg[5];
     casadi_real *res[1];
     if (!(core->s.dirty & VCO_STALE_Z)) return 0;
-    arg[4] = time_part(core, r + OFF_P, core->s.time);
-    arg[0] = &core->s.time;
-    arg[1] = r + OFF_X;
-    arg[2] = r + OFF_U;
-    arg[3] = r + OFF_P;
+    model_args(core, arg);
     res[0] = r + OFF_Z;
     if (VCO_ZQ(arg, res, core->iw, core->w, 0)) return 1;
     core->s.dirty &= ~VCO_STALE_Z;
