@@ -6,18 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg as sla
+from design_matrices import random_design_matrices
 
 from vco_cosim.control import riccati
 
 
 def _matrices() -> list[np.ndarray]:
-    """Random matrices of the design sizes, entries over 7 decades, with complex pairs."""
-    rng = np.random.default_rng(12)
-    return [
-        rng.standard_normal((n, n)) * 10.0 ** rng.integers(-3, 4, size=(n, n))
-        for n in (1, 2, 4, 8, 10)
-        for _ in range(6)
-    ]
+    return random_design_matrices(seed=12, per_size=6)
 
 
 @pytest.mark.parametrize("a", _matrices())

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from design_matrices import random_design_matrices
 
 from vco_cosim.control import riccati
 from vco_cosim.control.lqr import lqr_gain
@@ -13,13 +14,7 @@ from vco_cosim.vco.model import design_plant
 
 
 def _matrices() -> list[np.ndarray]:
-    """Random matrices of the design sizes, entries over 7 decades, with complex pairs."""
-    rng = np.random.default_rng(21)
-    return [
-        rng.standard_normal((n, n)) * 10.0 ** rng.integers(-3, 4, size=(n, n))
-        for n in (1, 2, 4, 8, 10)
-        for _ in range(8)
-    ]
+    return random_design_matrices(seed=21, per_size=8)
 
 
 def _complex_condition(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
